@@ -1,0 +1,1 @@
+//! MPI implementation of [`crate::Communicator`] over rsmpi.

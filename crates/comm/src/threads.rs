@@ -1,0 +1,1 @@
+//! In-process thread ranks implementing [`crate::Communicator`], for unit tests.

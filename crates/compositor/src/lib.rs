@@ -1,0 +1,1 @@
+//! compositor crate: see ARCHITECTURE.md.

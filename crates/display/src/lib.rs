@@ -1,0 +1,1 @@
+//! display crate: see ARCHITECTURE.md.

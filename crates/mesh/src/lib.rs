@@ -1,0 +1,10 @@
+//! Tetrahedral meshes with point and cell arrays, surfaces, their readers and writers,
+//! tetrahedralization and the paper's synthetic generator.
+//!
+//! Coordinates are `f64`: clipping at kd-tree planes must conserve volume and scalar integrals
+//! to about 1e-6 relative, and the readers must round-trip Float64 files exactly. The renderer
+//! converts to `f32` when it uploads a piece.
+
+mod types;
+
+pub use types::*;

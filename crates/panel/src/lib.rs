@@ -1,0 +1,1 @@
+//! panel crate: see ARCHITECTURE.md.

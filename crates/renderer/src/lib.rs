@@ -1,0 +1,10 @@
+//! Rendering of a rank's piece: transfer functions, projected tetrahedra and opaque surfaces,
+//! on interchangeable backends (Vulkan, native CPU, CPU reference ray integrator).
+//!
+//! Conventions: images are premultiplied RGBA in linear `f32`, rows top-down (wall
+//! coordinates, y down); depth is window depth in 0..1 (1 = far plane, also "no surface").
+//! Extinction along a segment is τ(s) = O(s)/u with u the opacity unit distance.
+
+pub mod backend;
+
+pub use backend::*;

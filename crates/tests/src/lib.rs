@@ -1,0 +1,1 @@
+//! Cross-crate and mpirun integration tests live in tests/ and src/bin/.

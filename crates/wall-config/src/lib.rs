@@ -1,0 +1,1 @@
+//! wall-config crate: see ARCHITECTURE.md.

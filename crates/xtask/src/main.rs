@@ -1,0 +1,2 @@
+//! `cargo xtask`: set-up, demo, test and bench.
+fn main() {}
