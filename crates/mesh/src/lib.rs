@@ -5,6 +5,13 @@
 //! to about 1e-6 relative, and the readers must round-trip Float64 files exactly. The renderer
 //! converts to `f32` when it uploads a piece.
 
+pub mod exodus;
+pub mod legacy;
+pub mod plot3d;
+pub mod read;
+pub mod synthetic;
+pub mod tetra;
+pub mod xml;
 mod types;
 
 pub use types::*;

@@ -1,1 +1,51 @@
-//! Cross-crate and mpirun integration tests live in tests/ and src/bin/.
+//! Shared helpers for the cross-crate and `mpirun` integration tests.
+//!
+//! Self-checking MPI test programs live in `src/bin/`; the tests in `tests/` launch each with
+//! [`mpirun`] for several rank counts, always under a timeout.
+
+use std::process::{Command, Output, Stdio};
+use std::time::Duration;
+
+/// Run `program args...` under `mpirun -np np` (oversubscribed, allowed as root), killed after
+/// `timeout`. Returns the finished process's output; a timeout is reported as a panic naming
+/// the command, so a hang never eats CI's budget.
+pub fn mpirun(np: usize, program: &str, args: &[&str], timeout: Duration) -> Output {
+    let secs = timeout.as_secs().max(1).to_string();
+    let mut cmd = Command::new("timeout");
+    cmd.args(["-k", "5", &secs, "mpirun", "-np", &np.to_string()])
+        .args(["--oversubscribe", "--bind-to", "none"])
+        .arg(program)
+        .args(args)
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
+        // Keep Open MPI quiet and local: shared memory and loopback only.
+        .env("OMPI_MCA_btl", "self,vader,tcp")
+        .env("OMPI_MCA_btl_tcp_if_include", "lo")
+        .env("OMPI_MCA_oob_tcp_if_include", "lo")
+        .env("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
+        .env("OMPI_MCA_mpi_yield_when_idle", "1")
+        .stdin(Stdio::null());
+    let out = cmd.output().unwrap_or_else(|e| panic!("cannot start mpirun: {e}"));
+    if out.status.code() == Some(124) || out.status.code() == Some(137) {
+        panic!(
+            "mpirun -np {np} {program} {args:?} timed out after {secs} s\nstdout:\n{}\nstderr:\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    out
+}
+
+/// Like [`mpirun`] but asserts success, printing both streams on failure.
+pub fn mpirun_ok(np: usize, program: &str, args: &[&str], timeout: Duration) -> String {
+    let out = mpirun(np, program, args, timeout);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "mpirun -np {np} {program} {args:?} failed ({})\nstdout:\n{stdout}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}

@@ -1,0 +1,1 @@
+//! exodus (to be written).

@@ -1,0 +1,1 @@
+//! legacy (to be written).

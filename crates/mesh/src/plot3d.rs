@@ -1,0 +1,1 @@
+//! plot3d (to be written).
