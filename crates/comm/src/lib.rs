@@ -3,9 +3,29 @@
 //!
 //! All byte buffers are opaque; callers encode their own data. Every operation returns
 //! `Result` so that a failed peer becomes an error instead of a hang.
+//!
+//! - [`threads::run`] starts `n` in-process ranks (threads), each with a [`threads::ThreadComm`];
+//! - [`mpi_comm::MpiComm::init`] initialises MPI and hands back the world communicator;
+//! - [`phase::agree`] is the collective end-of-phase check, [`phase::install_panic_abort`] the
+//!   panic hook that ends a whole MPI job;
+//! - [`selftest`] holds the test bodies that both implementations must pass.
+//!
+//! # Tags
+//!
+//! User tags are `0..=MAX_USER_TAG` (below 2^31, so they fit MPI's `int` tags; Open MPI's
+//! `MPI_TAG_UB` is 2^31 − 1). Tags from [`RESERVED_TAG_BASE`] up are reserved for the
+//! collectives that the thread communicator builds over point-to-point messages; passing one
+//! to `send`, `recv`, `sendrecv` or `exchange` is an [`CommError::Invalid`] error.
+//!
+//! # Argument checks
+//!
+//! Bad ranks, reserved tags, colours or keys that MPI cannot represent, and all-to-all-v with the
+//! wrong number of buffers are detected locally, before anything is sent, and returned as errors;
+//! when every rank passes the same bad argument, every rank gets the same error.
 
 pub mod mpi_comm;
 pub mod phase;
+pub mod selftest;
 pub mod threads;
 
 use thiserror::Error;
@@ -31,6 +51,74 @@ pub enum CommError {
 }
 
 pub type Result<T> = std::result::Result<T, CommError>;
+
+/// The largest tag a caller may use (2^31 − 1).
+pub const MAX_USER_TAG: u32 = RESERVED_TAG_BASE - 1;
+/// The first tag reserved for the communicators' own collectives (2^31).
+pub const RESERVED_TAG_BASE: u32 = 1 << 31;
+/// The largest colour or key accepted by `split` (MPI takes them as non-negative `int`s).
+pub const MAX_SPLIT_VALUE: usize = i32::MAX as usize;
+
+/// `Ok` when `rank` names a rank of a communicator of `size` ranks.
+pub fn check_rank(rank: usize, size: usize) -> Result<()> {
+    if rank < size {
+        Ok(())
+    } else {
+        Err(CommError::BadRank { rank, size })
+    }
+}
+
+/// `Ok` when `tag` is a user tag (not reserved).
+pub fn check_user_tag(tag: u32) -> Result<()> {
+    if tag <= MAX_USER_TAG {
+        Ok(())
+    } else {
+        Err(CommError::Invalid(format!(
+            "tag {tag} is reserved (user tags are 0..={MAX_USER_TAG})"
+        )))
+    }
+}
+
+/// `Ok` when `split`'s `color` and `key` are representable for MPI (at most 2^31 − 1).
+pub fn check_split_args(color: Option<u32>, key: usize) -> Result<()> {
+    if let Some(c) = color {
+        if c as usize > MAX_SPLIT_VALUE {
+            return Err(CommError::Invalid(format!(
+                "split colour {c} exceeds {MAX_SPLIT_VALUE}"
+            )));
+        }
+    }
+    if key > MAX_SPLIT_VALUE {
+        return Err(CommError::Invalid(format!(
+            "split key {key} exceeds {MAX_SPLIT_VALUE}"
+        )));
+    }
+    Ok(())
+}
+
+/// `Ok` when all-to-all-v got one buffer per rank.
+pub fn check_alltoallv_len(buffers: usize, size: usize) -> Result<()> {
+    if buffers == size {
+        Ok(())
+    } else {
+        Err(CommError::Invalid(format!(
+            "all-to-all-v needs one buffer per rank: got {buffers} for {size} ranks"
+        )))
+    }
+}
+
+/// Check every destination and tag of an `exchange` before anything is posted.
+pub fn check_exchange(sends: &[Outgoing<'_>], recvs: &[(usize, u32)], size: usize) -> Result<()> {
+    for &(dest, tag, _) in sends {
+        check_rank(dest, size)?;
+        check_user_tag(tag)?;
+    }
+    for &(src, tag) in recvs {
+        check_rank(src, size)?;
+        check_user_tag(tag)?;
+    }
+    Ok(())
+}
 
 /// Reduction operators for `allreduce_*`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -111,3 +111,64 @@ impl Surface {
         Aabb::from_points(self.points.iter().copied())
     }
 }
+
+/// Where in a file a problem was found.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Location {
+    /// The file as a whole.
+    None,
+    /// A byte offset from the start of the file.
+    Byte(u64),
+    /// A 1-based line number.
+    Line(usize),
+    /// An XML element, a netCDF variable or another named part of the file.
+    Element(String),
+}
+
+impl std::fmt::Display for Location {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Location::None => Ok(()),
+            Location::Byte(b) => write!(f, "byte {b}"),
+            Location::Line(l) => write!(f, "line {l}"),
+            Location::Element(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+/// A reader's or writer's error: the file, where in it, and what is wrong.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub struct MeshError {
+    pub path: std::path::PathBuf,
+    pub location: Location,
+    pub message: String,
+}
+
+impl MeshError {
+    pub fn new(
+        path: impl Into<std::path::PathBuf>,
+        location: Location,
+        message: impl Into<String>,
+    ) -> Self {
+        MeshError {
+            path: path.into(),
+            location,
+            message: message.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for MeshError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.location {
+            Location::None => write!(f, "{}: {}", self.path.display(), self.message),
+            _ => write!(
+                f,
+                "{}: {}: {}",
+                self.path.display(),
+                self.location,
+                self.message
+            ),
+        }
+    }
+}

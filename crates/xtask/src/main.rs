@@ -1,2 +1,133 @@
-//! `cargo xtask`: set-up, demo, test and bench.
-fn main() {}
+//! `cargo xtask`: set-up of the machine, the demo, the whole test suite and the benchmarks.
+
+mod bench;
+mod bench_cases;
+mod setup;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+#[derive(Parser)]
+#[command(name = "cargo xtask", about = "Tessera's developer tasks")]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
+
+#[derive(Subcommand)]
+enum Task {
+    /// Install what is missing, build in release mode, run `tessera demo` on 4 MPI ranks.
+    Demo {
+        /// Where the tiles go.
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+    },
+    /// Install what is missing, then run fmt, clippy, the unit and the mpirun integration tests.
+    Test,
+    /// Run the benchmark suite, write bench/results/*.json and regenerate BENCHMARKS.md.
+    Bench {
+        /// The smoke-test variant (under a minute; fails on errors only).
+        #[arg(long)]
+        quick: bool,
+    },
+    /// Only install the Debian packages the project needs.
+    Setup,
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    let root = workspace_root();
+    std::env::set_current_dir(&root).with_context(|| format!("cannot enter {}", root.display()))?;
+    match cli.task {
+        Task::Setup => setup::ensure_packages(),
+        Task::Demo { out } => {
+            setup::ensure_packages()?;
+            run(Command::new("cargo").args(["build", "--release", "--quiet", "-p", "tools"]))?;
+            let mut cmd = mpirun(4);
+            cmd.arg(root.join("target/release/tessera"))
+                .arg("demo")
+                .arg("--out")
+                .arg(&out);
+            run(&mut cmd)
+        }
+        Task::Test => {
+            setup::ensure_packages()?;
+            test()
+        }
+        Task::Bench { quick } => bench::run_suite(&root, quick),
+    }
+}
+
+/// The workspace root: the parent of `crates/xtask`.
+fn workspace_root() -> PathBuf {
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
+    here.ancestors().nth(2).unwrap_or(here).to_path_buf()
+}
+
+fn test() -> Result<()> {
+    run(Command::new("cargo").args(["fmt", "--all", "--check"]))?;
+    run(Command::new("cargo").args([
+        "clippy",
+        "--quiet",
+        "--workspace",
+        "--all-targets",
+        "--",
+        "-D",
+        "warnings",
+    ]))?;
+    // The release binary is what the benchmark smoke test and the end-to-end tests launch.
+    run(Command::new("cargo").args(["build", "--release", "--quiet", "-p", "tools"]))?;
+    if Command::new("cargo")
+        .args(["nextest", "--version"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false)
+    {
+        run(Command::new("cargo").args(["nextest", "run", "--workspace", "--no-fail-fast"]))?;
+    } else {
+        run(Command::new("cargo").args(["test", "--workspace", "--no-fail-fast"]))?;
+    }
+    bench::run_suite(&workspace_root(), true)
+}
+
+/// `mpirun -np n` with the settings a single host needs (root allowed, oversubscription,
+/// loopback only).
+pub fn mpirun(n: usize) -> Command {
+    let mut cmd = Command::new("mpirun");
+    cmd.args([
+        "-np",
+        &n.to_string(),
+        "--oversubscribe",
+        "--bind-to",
+        "none",
+    ]);
+    for (k, v) in MPI_ENV {
+        cmd.env(k, v);
+    }
+    cmd
+}
+
+/// Environment for Open MPI on one host, as root.
+pub const MPI_ENV: [(&str, &str); 8] = [
+    ("OMPI_ALLOW_RUN_AS_ROOT", "1"),
+    ("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1"),
+    ("OMPI_MCA_rmaps_base_oversubscribe", "1"),
+    ("OMPI_MCA_btl", "self,vader,tcp"),
+    ("OMPI_MCA_btl_tcp_if_include", "lo"),
+    ("OMPI_MCA_oob_tcp_if_include", "lo"),
+    ("OMPI_MCA_btl_vader_single_copy_mechanism", "none"),
+    ("OMPI_MCA_mpi_yield_when_idle", "1"),
+];
+
+/// Run a command, failing with its command line if it does not succeed.
+pub fn run(cmd: &mut Command) -> Result<()> {
+    let status = cmd
+        .status()
+        .with_context(|| format!("cannot start {cmd:?}"))?;
+    if !status.success() {
+        bail!("{cmd:?} failed: {status}");
+    }
+    Ok(())
+}

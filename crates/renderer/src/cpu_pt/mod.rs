@@ -1,0 +1,1 @@
+//! Native CPU projected-tetrahedra rasterizer (owned by renderer C).

@@ -1,0 +1,1 @@
+//! Vulkan backend (owned by renderer B).
