@@ -1,6 +1,7 @@
 //! The `tessera` binary: subcommands that wire the crates together.
 
 mod cli;
+mod wall;
 
 use clap::Parser;
 
@@ -27,7 +28,7 @@ fn run(cli: cli::Cli) -> anyhow::Result<()> {
         Cmd::Demo { .. } => "demo",
         Cmd::Display { .. } => "display",
         Cmd::View { .. } => "view",
-        Cmd::Wall { .. } => "wall",
+        Cmd::Wall { command } => return wall::run(&command),
     };
     anyhow::bail!("`tessera {what}` is not built yet")
 }
