@@ -1,6 +1,16 @@
 //! The `tessera` binary: subcommands that wire the crates together.
 
+mod backends;
 mod cli;
+mod demo;
+mod job;
+mod launch;
+mod meshcmd;
+mod output;
+mod partcmd;
+mod progress;
+mod render;
+mod scene_setup;
 mod wall;
 
 use clap::Parser;
@@ -10,7 +20,15 @@ fn main() {
     let code = match run(cli) {
         Ok(()) => 0,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // A collective error was agreed by every rank: rank 0 prints it. Errors before MPI
+            // started are the same on every rank: the launcher's rank 0 prints them.
+            let rank = launch::env_rank();
+            if rank == 0 {
+                match e.downcast_ref::<job::Collective>() {
+                    Some(c) => eprintln!("error: {}", c.0.message),
+                    None => eprintln!("error: {e:#}"),
+                }
+            }
             1
         }
     };
@@ -19,13 +37,42 @@ fn main() {
 
 fn run(cli: cli::Cli) -> anyhow::Result<()> {
     use cli::Cmd;
+    let single = matches!(
+        cli.command,
+        Cmd::Info { .. } | Cmd::Generate { .. } | Cmd::Convert { .. } | Cmd::Wall { .. }
+    );
+    if single && launch::env_rank() != 0 {
+        // Single-process commands run on rank 0 only when started under mpirun.
+        return Ok(());
+    }
     let what = match cli.command {
-        Cmd::Info { .. } => "info",
-        Cmd::Generate { .. } => "generate",
-        Cmd::Convert { .. } => "convert",
-        Cmd::Partition { .. } => "partition",
-        Cmd::Render { .. } => "render",
-        Cmd::Demo { .. } => "demo",
+        Cmd::Info { mesh, input, json } => return meshcmd::info(&mesh, input.q.as_deref(), json),
+        Cmd::Generate { mesh, out, write } => return meshcmd::generate(&mesh, &out, &write),
+        Cmd::Convert {
+            input,
+            output,
+            inputs,
+            write,
+        } => return meshcmd::convert(&input, inputs.q.as_deref(), &output, &write),
+        Cmd::Partition {
+            mesh,
+            input,
+            regions,
+            cut,
+            json,
+            write,
+        } => {
+            return partcmd::run(
+                &mesh,
+                input.q.as_deref(),
+                &regions,
+                cut,
+                json,
+                write.as_deref(),
+            )
+        }
+        Cmd::Render { mesh, render } => return render::render(&mesh, &render, None),
+        Cmd::Demo { out } => return demo::run(&out),
         Cmd::Display { .. } => "display",
         Cmd::View { .. } => "view",
         Cmd::Wall { command } => return wall::run(&command),

@@ -1,0 +1,449 @@
+//! `tessera render` and `tessera demo`: read → partition → (render → composite) per frame →
+//! tile PNGs, the stitched wall and statistics, on every rank of an MPI job.
+
+use crate::cli::{Mode, OnOff, RenderArgs, SiStrategy, Strategy};
+use crate::job::Job;
+use crate::output;
+use crate::scene_setup::{self as setup, ArraySpec};
+use anyhow::{bail, Result};
+use comm::Communicator as _;
+use compositor::{ColorFormat, Contribution, Image, MultiTile, SingleImage, TileSpec};
+use geom::Rect;
+use serde::Serialize;
+use std::time::Instant;
+use wall_config::Wall;
+
+/// `tessera.stats/1`.
+#[derive(Serialize)]
+struct Stats {
+    schema: &'static str,
+    ranks: usize,
+    tets_in: u64,
+    tets_partitioned: u64,
+    partition_s: f64,
+    frames: Vec<FrameStats>,
+    median_frame_s: f64,
+    tets_per_s: f64,
+    backend: String,
+}
+
+#[derive(Serialize, Clone)]
+struct FrameStats {
+    render_s: f64,
+    composite_s: f64,
+    frame_s: f64,
+    bytes_sent: u64,
+    per_rank: Vec<RankStats>,
+}
+
+#[derive(Serialize, Clone, Copy)]
+struct RankStats {
+    rank: usize,
+    render_s: f64,
+    composite_s: f64,
+    bytes_sent: u64,
+}
+
+/// Parse `WxH`.
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let bad = || anyhow::anyhow!("--size needs WxH with positive integers, got {s:?}");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    );
+    if w == 0 || h == 0 || w > 32768 || h > 32768 {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+/// The wall of `--wall` or `--size` (default 800x800).
+fn wall_of(a: &RenderArgs) -> Result<Wall> {
+    match (&a.wall, &a.size) {
+        (Some(p), _) => Ok(wall_config::load(p)?),
+        (None, Some(s)) => {
+            let (w, h) = parse_size(s)?;
+            Ok(wall_config::single(w, h))
+        }
+        (None, None) => Ok(wall_config::single(800, 800)),
+    }
+}
+
+/// The compositing options that do not change per frame.
+struct Plan {
+    over: bool,
+    strategy: MultiTile,
+    single: SingleImage,
+}
+
+fn plan(a: &RenderArgs, tiles: usize) -> Result<Plan> {
+    let volume = a.volume == OnOff::On;
+    let over = match a.mode {
+        Mode::Auto => volume,
+        Mode::Over => true,
+        Mode::Z if volume => bail!(
+            "--mode z cannot composite a translucent volume: add --volume off, or use --mode over"
+        ),
+        Mode::Z => false,
+    };
+    let strategy = match a.strategy {
+        Some(Strategy::Sequential) => MultiTile::Sequential,
+        Some(Strategy::Direct) => MultiTile::Direct,
+        Some(Strategy::Reduce) => MultiTile::Reduce,
+        None if tiles == 1 => MultiTile::Sequential,
+        None => MultiTile::Reduce,
+    };
+    let single = match a.si_strategy {
+        SiStrategy::Auto => SingleImage::Auto,
+        SiStrategy::Direct => SingleImage::Direct,
+        SiStrategy::Bswap => SingleImage::Bswap,
+        SiStrategy::BswapFold => SingleImage::BswapFold,
+        SiStrategy::Radixk => SingleImage::RadixK,
+        SiStrategy::Tree => SingleImage::Tree,
+    };
+    if let Some(k) = a.radix_k {
+        if k < 2 {
+            bail!("--radix-k must be at least 2, got {k}");
+        }
+    }
+    Ok(Plan {
+        over,
+        strategy,
+        single,
+    })
+}
+
+/// The part of a rendered tile inside its footprint, as a compositor image.
+fn contribution(
+    tile: usize,
+    t: &renderer::TileImage,
+    with_depth: bool,
+) -> Result<Option<Contribution>> {
+    let Some(fp) = t.footprint.and_then(|f| f.intersect(&t.rect)) else {
+        return Ok(None);
+    };
+    let (ox, oy) = ((fp.x - t.rect.x) as usize, (fp.y - t.rect.y) as usize);
+    let tw = t.rect.w as usize;
+    let mut color = Vec::with_capacity(fp.area() as usize);
+    let mut depth = Vec::with_capacity(if with_depth { fp.area() as usize } else { 0 });
+    for y in 0..fp.h as usize {
+        let row = (oy + y) * tw + ox;
+        color.extend_from_slice(&t.color[row..row + fp.w as usize]);
+        if with_depth {
+            depth.extend_from_slice(&t.depth[row..row + fp.w as usize]);
+        }
+    }
+    let image = Image::from_rgba_f32(
+        fp,
+        ColorFormat::Rgba32F,
+        &color,
+        with_depth.then_some(depth),
+    )
+    .map_err(anyhow::Error::msg)?;
+    Ok(Some(Contribution { tile, image }))
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// `tessera render MESH …` (and the demo, which calls it with its own arguments).
+pub fn render(mesh_arg: &str, a: &RenderArgs, wall: Option<Wall>) -> Result<()> {
+    if a.backend == "help" {
+        print!("{}", crate::backends::help());
+        return Ok(());
+    }
+    let job = Job::start()?;
+    let (rank, size) = (job.rank(), job.size());
+    let comm = &job.comm;
+
+    // Options and the wall: the same on every rank, checked collectively all the same.
+    let setup = (|| -> Result<_> {
+        let wall = match wall.clone() {
+            Some(w) => w,
+            None => wall_of(a)?,
+        };
+        wall.check_world(size).map_err(anyhow::Error::msg)?;
+        let plan = plan(a, wall.tiles.len())?;
+        let background = setup::rgb(&a.background, "--background")?;
+        let spec = ArraySpec::parse(a.array.as_deref())?;
+        if a.frames == 0 {
+            bail!("--frames must be at least 1");
+        }
+        if let Some(dir) = &a.out {
+            if rank == 0 {
+                let ids: Vec<usize> = wall.tiles.iter().map(|t| t.id).collect();
+                output::prepare_dir(dir, &output::output_names(&ids))?;
+            }
+        }
+        Ok((wall, plan, background, spec))
+    })();
+    let (wall, plan, background, spec) = job.phase(setup)?;
+
+    // Read this rank's share.
+    let read = (|| -> Result<_> {
+        let src = mesh::read::MeshSource::parse(mesh_arg, a.q.clone())?.with_time(a.time);
+        let loaded =
+            crate::progress::while_busy("reading", || mesh::read::read_share(&src, rank, size))?;
+        let m = setup::select_scalar(loaded.mesh, &spec, &src.describe())?;
+        let surf = if rank == 0 {
+            setup::file_surfaces(a, loaded.surface)?
+        } else {
+            mesh::Surface::default()
+        };
+        Ok((m, surf))
+    })();
+    let (local, surface) = job.phase(read)?;
+    let mut tets_in = [local.tets.len() as u64];
+    comm.allreduce_u64(&mut tets_in, comm::ReduceOp::Sum)?;
+    let data_range = setup::global_range(comm, &local)?;
+
+    // Partition.
+    let t0 = Instant::now();
+    let parted = partition::partition(
+        comm,
+        local,
+        surface,
+        &partition::PartitionOptions::default(),
+    );
+    let parted = job.phase(parted)?;
+    let partition_s = t0.elapsed().as_secs_f64();
+
+    // The scene.
+    let scene = (|| -> Result<_> {
+        let range = setup::scalar_range(a, data_range)?;
+        let tf = setup::transfer_function(a, range)?;
+        let piece = setup::piece(&parted.mesh);
+        let opaque = setup::opaque(&parted.surface, &piece, &a.isosurface, &tf);
+        Ok((piece, opaque, tf))
+    })();
+    let (piece, opaque, tf) = job.phase(scene)?;
+    let bounds = setup::global_bounds(comm, &[parted.mesh.bounds(), parted.surface.bounds()])?;
+    let unit_distance = match a.unit_distance {
+        Some(u) => u,
+        None => renderer::transfer::default_unit_distance(
+            bounds.diagonal(),
+            parted.mesh.source_cells.max(1),
+        ),
+    };
+    let scene = renderer::Scene {
+        piece,
+        opaque,
+        tf,
+        unit_distance: unit_distance as f32,
+        volume: a.volume == OnOff::On,
+        generation: 1,
+    };
+    let backend = crate::backends::create(&a.backend).and_then(|b| {
+        scene.validate()?;
+        if !(unit_distance > 0.0 && unit_distance.is_finite()) {
+            bail!("--unit-distance must be positive, got {unit_distance}");
+        }
+        Ok(b)
+    });
+    let mut backend = job.phase(backend)?;
+    let base_camera = job.phase(setup::camera(
+        a,
+        &bounds,
+        wall.viewport.w as f64 / wall.viewport.h as f64,
+    ))?;
+
+    let tiles: Vec<TileSpec> = wall
+        .tiles
+        .iter()
+        .map(|t| TileSpec {
+            id: t.id,
+            rect: t.viewport,
+            display_rank: t.display_rank,
+        })
+        .collect();
+    let tile_rects: Vec<Rect> = tiles.iter().map(|t| t.rect).collect();
+    let bg = [
+        background[0] as f32,
+        background[1] as f32,
+        background[2] as f32,
+        1.0,
+    ];
+    let mut frames = Vec::with_capacity(a.frames);
+    let mut last: Vec<compositor::TileOutput> = Vec::new();
+    for f in 0..a.frames {
+        let frame_t = Instant::now();
+        let mut cam = base_camera;
+        cam.azimuth(360.0 * f as f64 / a.frames as f64);
+        let mut view = renderer::FrameView::new(
+            cam,
+            wall.viewport.w as u32,
+            wall.viewport.h as u32,
+            tile_rects.clone(),
+        );
+        view.near_far = Some(cam.clipping_range(&bounds));
+        let rt = Instant::now();
+        let rendered = backend
+            .render(&scene, &view)
+            .map_err(anyhow::Error::from)
+            .and_then(|(imgs, _timings)| {
+                imgs.iter()
+                    .enumerate()
+                    .filter_map(|(i, t)| contribution(i, t, !plan.over).transpose())
+                    .collect::<Result<Vec<_>>>()
+            });
+        let mine = job.phase(rendered)?;
+        let render_s = rt.elapsed().as_secs_f64();
+        let order = if cam.parallel {
+            parted.tree.view_order_parallel(cam.direction())
+        } else {
+            parted.tree.view_order(cam.position)
+        };
+        let opts = compositor::Options {
+            mode: if plan.over {
+                compositor::Mode::Over { order }
+            } else {
+                compositor::Mode::Z
+            },
+            strategy: plan.strategy,
+            single: plan.single,
+            radix_k: a.radix_k,
+            background: bg,
+            compress: false,
+            format: ColorFormat::Rgba32F,
+            interlace: true,
+        };
+        let ct = Instant::now();
+        let (outs, cstats) = job.phase(compositor::composite(comm, &tiles, mine, &opts))?;
+        let composite_s = ct.elapsed().as_secs_f64();
+        let frame_s = frame_t.elapsed().as_secs_f64();
+        let mut maxes = [render_s, composite_s, frame_s];
+        comm.allreduce_f64(&mut maxes, comm::ReduceOp::Max)?;
+        let mut bytes = [cstats.bytes_sent];
+        comm.allreduce_u64(&mut bytes, comm::ReduceOp::Sum)?;
+        let mine_stats = RankStats {
+            rank,
+            render_s,
+            composite_s,
+            bytes_sent: cstats.bytes_sent,
+        };
+        let per_rank = gather_rank_stats(comm, mine_stats)?;
+        frames.push(FrameStats {
+            render_s: maxes[0],
+            composite_s: maxes[1],
+            frame_s: maxes[2],
+            bytes_sent: bytes[0],
+            per_rank,
+        });
+        last = outs;
+    }
+
+    if let Some(dir) = &a.out {
+        let written = write_outputs(comm, &wall, dir, &last);
+        job.phase(written)?;
+    }
+    let mut frame_times: Vec<f64> = frames.iter().map(|f| f.frame_s).collect();
+    let median_frame_s = median(&mut frame_times);
+    let stats = Stats {
+        schema: "tessera.stats/1",
+        ranks: size,
+        tets_in: tets_in[0],
+        tets_partitioned: parted.stats.tets_total,
+        partition_s,
+        median_frame_s,
+        tets_per_s: tets_in[0] as f64 / median_frame_s,
+        frames,
+        backend: backend.name().to_string(),
+    };
+    if let Some(p) = &a.stats {
+        let w = if rank == 0 {
+            std::fs::write(p, serde_json::to_string_pretty(&stats)?)
+                .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", p.display()))
+        } else {
+            Ok(())
+        };
+        job.phase(w)?;
+    }
+    if rank == 0 {
+        eprintln!(
+            "rendered {} frame(s) of {} tets on {size} rank(s) with {}: median frame {:.3} s ({:.2} M tets/s), partition {:.3} s",
+            stats.frames.len(),
+            stats.tets_in,
+            stats.backend,
+            stats.median_frame_s,
+            stats.tets_per_s / 1e6,
+            stats.partition_s
+        );
+    }
+    Ok(())
+}
+
+fn gather_rank_stats(comm: &dyn comm::Communicator, s: RankStats) -> Result<Vec<RankStats>> {
+    let bytes = [
+        s.render_s.to_le_bytes(),
+        s.composite_s.to_le_bytes(),
+        s.bytes_sent.to_le_bytes(),
+    ]
+    .concat();
+    let all = comm.gather(0, &bytes)?.unwrap_or_default();
+    Ok(all
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| b.len() == 24)
+        .map(|(r, b)| {
+            let f = |i: usize| <[u8; 8]>::try_from(&b[i * 8..i * 8 + 8]).unwrap_or([0; 8]);
+            RankStats {
+                rank: r,
+                render_s: f64::from_le_bytes(f(0)),
+                composite_s: f64::from_le_bytes(f(1)),
+                bytes_sent: u64::from_le_bytes(f(2)),
+            }
+        })
+        .collect())
+}
+
+/// Display ranks write their tile; rank 0 gathers every tile and writes the stitched wall.
+fn write_outputs(
+    comm: &dyn comm::Communicator,
+    wall: &Wall,
+    dir: &std::path::Path,
+    outs: &[compositor::TileOutput],
+) -> Result<()> {
+    let mut mine = Vec::new();
+    let mut result = Ok(());
+    for o in outs {
+        let px = output::to_rgba8(&o.image.to_rgba_f32());
+        let r = o.image.rect;
+        if result.is_ok() {
+            result = output::write_png(
+                &output::path(dir, &format!("tile-{}.png", o.id)),
+                r.w as u32,
+                r.h as u32,
+                px.clone(),
+            );
+        }
+        mine.extend_from_slice(&(o.id as u64).to_le_bytes());
+        mine.extend_from_slice(&px);
+    }
+    let gathered = comm.gather(0, &mine)?;
+    if let Some(all) = gathered {
+        let mut tiles = Vec::new();
+        for buf in all.iter().filter(|b| b.len() >= 8) {
+            let id = u64::from_le_bytes(<[u8; 8]>::try_from(&buf[..8])?) as usize;
+            if let Some(t) = wall.tiles.iter().find(|t| t.id == id) {
+                tiles.push((t.viewport, buf[8..].to_vec()));
+            }
+        }
+        let v = wall.viewport;
+        if result.is_ok() {
+            result = output::write_png(
+                &output::path(dir, "wall.png"),
+                v.w as u32,
+                v.h as u32,
+                output::stitch(v, &tiles),
+            );
+        }
+    }
+    result
+}

@@ -1,0 +1,266 @@
+//! Turning a rank's mesh share and the render options into what a frame needs: the scalar
+//! array, its global range, the transfer function, the opaque geometry and the camera.
+
+use crate::cli::RenderArgs;
+use anyhow::{bail, Context, Result};
+use comm::{Communicator, ReduceOp};
+use geom::camera::Camera;
+use geom::{Aabb, DVec3};
+use mesh::{DataArray, Surface, TetMesh};
+use renderer::transfer::TransferFunction;
+use renderer::{OpaqueMesh, Piece};
+
+/// The name the chosen scalar travels under through the partition.
+pub const SCALAR: &str = "scalar";
+
+/// `--array NAME` or `NAME:k`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArraySpec {
+    pub name: Option<String>,
+    pub component: Option<usize>,
+}
+
+impl ArraySpec {
+    pub fn parse(s: Option<&str>) -> Result<ArraySpec> {
+        let Some(s) = s else {
+            return Ok(ArraySpec {
+                name: None,
+                component: None,
+            });
+        };
+        match s.rsplit_once(':') {
+            Some((n, k))
+                if !n.is_empty() && k.chars().all(|c| c.is_ascii_digit()) && !k.is_empty() =>
+            {
+                Ok(ArraySpec {
+                    name: Some(n.to_string()),
+                    component: Some(k.parse().context("--array component")?),
+                })
+            }
+            _ => Ok(ArraySpec {
+                name: Some(s.to_string()),
+                component: None,
+            }),
+        }
+    }
+}
+
+/// Keep only the rendered scalar as the one point array named [`SCALAR`]: a vector renders its
+/// magnitude (or component k), a cell array is averaged onto the points of this share (as
+/// ParaView's Cell Data to Point Data does). A rank holding no points gets an empty array.
+pub fn select_scalar(mut m: TetMesh, spec: &ArraySpec, mesh_name: &str) -> Result<TetMesh> {
+    if m.points.is_empty() {
+        m.point_arrays = vec![DataArray::new(SCALAR, 1, Vec::new())];
+        m.cell_arrays.clear();
+        return Ok(m);
+    }
+    let names = || -> String {
+        let all: Vec<&str> = m
+            .point_arrays
+            .iter()
+            .chain(&m.cell_arrays)
+            .map(|a| a.name.as_str())
+            .collect();
+        if all.is_empty() {
+            "none".into()
+        } else {
+            all.join(", ")
+        }
+    };
+    let (array, is_cell) = match &spec.name {
+        Some(n) => match (m.point_array(n), m.cell_array(n)) {
+            (Some(a), _) => (a, false),
+            (None, Some(a)) => (a, true),
+            (None, None) => bail!("{mesh_name}: no array named {n:?} (arrays: {})", names()),
+        },
+        None => match (m.point_arrays.first(), m.cell_arrays.first()) {
+            (Some(a), _) => (a, false),
+            (None, Some(a)) => (a, true),
+            (None, None) => bail!("{mesh_name}: the mesh has no point or cell arrays to render"),
+        },
+    };
+    if let Some(k) = spec.component {
+        if k >= array.components {
+            bail!(
+                "{mesh_name}: array {:?} has {} component(s), no component {k}",
+                array.name,
+                array.components
+            );
+        }
+    }
+    let value = |i: usize| match spec.component {
+        Some(k) => array.tuple(i)[k],
+        None => array.magnitude(i),
+    };
+    let values: Vec<f64> = if is_cell {
+        let mut sum = vec![0.0f64; m.points.len()];
+        let mut n = vec![0u32; m.points.len()];
+        for (t, tet) in m.tets.iter().enumerate() {
+            let v = value(t);
+            for &p in tet {
+                sum[p as usize] += v;
+                n[p as usize] += 1;
+            }
+        }
+        sum.iter()
+            .zip(&n)
+            .map(|(s, &c)| if c == 0 { 0.0 } else { s / c as f64 })
+            .collect()
+    } else {
+        (0..array.len()).map(value).collect()
+    };
+    m.point_arrays = vec![DataArray::new(SCALAR, 1, values)];
+    m.cell_arrays.clear();
+    Ok(m)
+}
+
+/// (min, max) of the scalar over all ranks; (0, 1) when no rank has a finite value.
+pub fn global_range(comm: &dyn Communicator, m: &TetMesh) -> Result<(f64, f64)> {
+    let (lo, hi) = m
+        .point_array(SCALAR)
+        .and_then(|a| a.range(None))
+        .unwrap_or((f64::INFINITY, f64::NEG_INFINITY));
+    let mut v = [lo, -hi];
+    comm.allreduce_f64(&mut v, ReduceOp::Min)?;
+    Ok(if v[0] <= -v[1] {
+        (v[0], -v[1])
+    } else {
+        (0.0, 1.0)
+    })
+}
+
+/// Bounds of the points over all ranks.
+pub fn global_bounds(comm: &dyn Communicator, boxes: &[Aabb]) -> Result<Aabb> {
+    let b = boxes.iter().fold(Aabb::EMPTY, |a, b| a.union(b));
+    let mut v = [b.min.x, b.min.y, b.min.z, -b.max.x, -b.max.y, -b.max.z];
+    comm.allreduce_f64(&mut v, ReduceOp::Min)?;
+    Ok(Aabb::new(
+        DVec3::new(v[0], v[1], v[2]),
+        DVec3::new(-v[3], -v[4], -v[5]),
+    ))
+}
+
+/// The transfer function of `--tf` or `--preset`, rescaled to `range` as ParaView rescales a
+/// preset to the data range.
+pub fn transfer_function(a: &RenderArgs, range: (f64, f64)) -> Result<TransferFunction> {
+    let mut tf = match &a.tf {
+        Some(p) => TransferFunction::load(p).with_context(|| format!("--tf {}", p.display()))?,
+        None => TransferFunction::preset(&a.preset)?,
+    };
+    tf.rescale(range.0, range.1);
+    Ok(tf)
+}
+
+/// The range to map: `--range`, else the data's.
+pub fn scalar_range(a: &RenderArgs, data: (f64, f64)) -> Result<(f64, f64)> {
+    match a.range.as_deref() {
+        None => Ok(data),
+        Some([lo, hi]) if lo.is_finite() && hi.is_finite() && lo <= hi => Ok((*lo, *hi)),
+        Some(v) => bail!("--range needs MIN,MAX with MIN <= MAX, got {v:?}"),
+    }
+}
+
+/// RGB in 0..1 from a `--background` or `--surface-color` value.
+pub fn rgb(v: &[f64], what: &str) -> Result<[f64; 3]> {
+    match v {
+        [r, g, b] if v.iter().all(|c| (0.0..=1.0).contains(c)) => Ok([*r, *g, *b]),
+        _ => bail!("{what} needs R,G,B with each in 0..1, got {v:?}"),
+    }
+}
+
+/// Opaque geometry read from `--surface` files (rank 0) plus the mesh file's own 2D cells,
+/// every point coloured (its own colours, else `--surface-color`).
+pub fn file_surfaces(a: &RenderArgs, own: Surface) -> Result<Surface> {
+    let color = rgb(&a.surface_color, "--surface-color")?.map(|c| c as f32);
+    let mut all = Surface::default();
+    let mut add = |mut s: Surface| {
+        let colors = s
+            .colors
+            .take()
+            .unwrap_or_else(|| vec![color; s.points.len()]);
+        let base = all.points.len() as u32;
+        all.points.extend(&s.points);
+        all.colors.get_or_insert_with(Vec::new).extend(colors);
+        all.triangles
+            .extend(s.triangles.iter().map(|t| t.map(|i| i + base)));
+        all.lines
+            .extend(s.lines.iter().map(|l| l.map(|i| i + base)));
+    };
+    add(own);
+    for p in &a.surface {
+        let src = mesh::read::MeshSource::parse(&p.to_string_lossy(), None)?;
+        add(mesh::read::read(&src)?.surface);
+    }
+    Ok(all)
+}
+
+/// The renderer's piece: f32 points and the scalar.
+pub fn piece(m: &TetMesh) -> Piece {
+    let scalars = m
+        .point_array(SCALAR)
+        .map(|a| a.values.iter().map(|&v| v as f32).collect())
+        .unwrap_or_else(|| vec![0.0; m.points.len()]);
+    Piece {
+        points: m.points.iter().map(|p| p.as_vec3().to_array()).collect(),
+        scalars,
+        tets: m.tets.clone(),
+    }
+}
+
+/// The opaque pass: this rank's clipped file surfaces and its isosurfaces.
+pub fn opaque(
+    surface: &Surface,
+    piece: &Piece,
+    isovalues: &[f64],
+    tf: &TransferFunction,
+) -> OpaqueMesh {
+    let mut o = OpaqueMesh {
+        points: surface
+            .points
+            .iter()
+            .map(|p| p.as_vec3().to_array())
+            .collect(),
+        colors: surface
+            .colors
+            .clone()
+            .unwrap_or_else(|| vec![[1.0; 3]; surface.points.len()]),
+        triangles: surface.triangles.clone(),
+        lines: surface.lines.clone(),
+    };
+    for &v in isovalues {
+        let iso = renderer::isosurface::piece_isosurface_colored(piece, v, tf);
+        let base = o.points.len() as u32;
+        o.points.extend(iso.points);
+        o.colors.extend(iso.colors);
+        o.triangles
+            .extend(iso.triangles.iter().map(|t| t.map(|i| i + base)));
+        o.lines
+            .extend(iso.lines.iter().map(|l| l.map(|i| i + base)));
+    }
+    o
+}
+
+/// The camera: `--camera FILE`, or ParaView's reset camera on `bounds` followed by azimuth,
+/// elevation, roll, dolly and zoom in that order.
+pub fn camera(a: &RenderArgs, bounds: &Aabb, aspect: f64) -> Result<Camera> {
+    if let Some(p) = &a.camera {
+        let text = std::fs::read_to_string(p)
+            .with_context(|| format!("cannot read camera file {}", p.display()))?;
+        return Camera::from_toml(&text).with_context(|| format!("camera file {}", p.display()));
+    }
+    if !(a.dolly > 0.0 && a.dolly.is_finite()) {
+        bail!("--dolly must be positive, got {}", a.dolly);
+    }
+    if !(a.zoom > 0.0 && a.zoom.is_finite()) {
+        bail!("--zoom must be positive, got {}", a.zoom);
+    }
+    let mut c = Camera::default();
+    c.reset(bounds, aspect);
+    c.azimuth(a.azimuth);
+    c.elevation(a.elevation);
+    c.orthogonalize_view_up();
+    c.roll(a.roll);
+    c.dolly(a.dolly);
+    c.zoom(a.zoom);
+    Ok(c)
+}
