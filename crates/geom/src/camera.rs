@@ -127,6 +127,12 @@ impl Camera {
         Ok(cam)
     }
 
+    /// The camera as TOML in the format [`Camera::from_toml`] reads.
+    pub fn to_toml(&self) -> String {
+        // Camera has only numbers, arrays and a bool: serialization cannot fail
+        toml::to_string(self).unwrap_or_default()
+    }
+
     /// Frames `bounds` exactly as vtkRenderer::ResetCamera does: keeps the view direction and view
     /// up, resets the view angle to 30°, puts the focal point at the centre, and sets the
     /// distance so that the bounding sphere (radius = half the diagonal; 0.5 for a single point)
@@ -564,6 +570,8 @@ mod tests {
         assert_eq!(c.view_up, DVec3::Z);
         assert_eq!(c.view_angle, 45.0);
         assert!(!c.parallel);
+        let back = Camera::from_toml(&c.to_toml()).unwrap();
+        assert_eq!(back, c);
         assert!(matches!(
             Camera::from_toml("position = [0, 0, 0]"),
             Err(CameraError::Invalid(_))
