@@ -1,5 +1,5 @@
-//! An MPI job: the world communicator, the panic hook, and collective phases whose errors
-//! become one `error:` line on rank 0 and a non-zero exit on every rank.
+//! The MPI world of a run and collective phases: a phase's error on any rank becomes one
+//! [`Collective`] error on every rank, which `main` prints once, on rank 0.
 
 use anyhow::Result;
 use comm::mpi_comm::MpiComm;
@@ -11,30 +11,18 @@ use comm::Communicator;
 #[error("{0}")]
 pub struct Collective(pub PhaseError);
 
-/// The world of this run.
-pub struct Job {
-    pub comm: MpiComm,
+/// Initialise MPI (a singleton without mpirun) and make a panic abort the whole job.
+pub fn start_mpi() -> Result<MpiComm> {
+    let comm = MpiComm::init().map_err(|e| anyhow::anyhow!("cannot start MPI: {e}"))?;
+    comm::phase::install_panic_abort(comm.rank());
+    Ok(comm)
 }
 
-impl Job {
-    /// Initialise MPI (a singleton without mpirun) and make a panic abort the whole job.
-    pub fn start() -> Result<Job> {
-        let comm = MpiComm::init().map_err(|e| anyhow::anyhow!("cannot start MPI: {e}"))?;
-        comm::phase::install_panic_abort(comm.rank());
-        Ok(Job { comm })
-    }
-
-    pub fn rank(&self) -> usize {
-        self.comm.rank()
-    }
-
-    pub fn size(&self) -> usize {
-        self.comm.size()
-    }
-
-    /// End a phase: every rank's `local` result is checked collectively; on any failure every
-    /// rank returns the same [`Collective`] error.
-    pub fn phase<T, E: std::fmt::Display>(&self, local: std::result::Result<T, E>) -> Result<T> {
-        agree(&self.comm, local).map_err(|e| Collective(e).into())
-    }
+/// End a phase: every rank's `local` result is checked collectively; on any failure every
+/// rank returns the same [`Collective`] error.
+pub fn phase<T, E: std::fmt::Display>(
+    comm: &dyn Communicator,
+    local: std::result::Result<T, E>,
+) -> Result<T> {
+    agree(comm, local).map_err(|e| Collective(e).into())
 }

@@ -1,19 +1,7 @@
 //! The `tessera` binary: subcommands that wire the crates together.
 
-mod backends;
-mod cli;
-mod demo;
-mod job;
-mod launch;
-mod meshcmd;
-mod output;
-mod partcmd;
-mod progress;
-mod render;
-mod scene_setup;
-mod wall;
-
 use clap::Parser;
+use tools::{cli, demo, job, launch, meshcmd, partcmd, render, wall};
 
 fn main() {
     let cli = cli::Cli::parse();

@@ -4,7 +4,7 @@
 use anyhow::{bail, Context, Result};
 use geom::Rect;
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The file in an output folder that lists what Tessera wrote there.
 pub const MANIFEST: &str = ".tessera-outputs";
@@ -86,9 +86,4 @@ pub fn stitch(wall: Rect, tiles: &[(Rect, Vec<u8>)]) -> Vec<u8> {
         }
     }
     out
-}
-
-/// `DIR/name`.
-pub fn path(dir: &Path, name: &str) -> PathBuf {
-    dir.join(name)
 }

@@ -1,8 +1,9 @@
 //! `tessera partition MESH --regions …`: the paper's Table 1 row for a mesh.
 
 use crate::cli::CutRule;
-use crate::job::Job;
+use crate::job::phase;
 use anyhow::{bail, Result};
+use comm::Communicator;
 use serde::Serialize;
 use std::path::Path;
 
@@ -24,8 +25,9 @@ pub fn run(
     json: bool,
     write: Option<&Path>,
 ) -> Result<()> {
-    let job = Job::start()?;
-    let (rank, size) = (job.rank(), job.size());
+    let world = crate::job::start_mpi()?;
+    let comm: &dyn Communicator = &world;
+    let (rank, size) = (comm.rank(), comm.size());
     let checked = (|| -> Result<_> {
         if let Some(dir) = write {
             bail!(
@@ -41,17 +43,21 @@ pub fn run(
             q.map(Path::to_path_buf),
         )?)
     })();
-    let src = job.phase(checked)?;
-    let loaded = job.phase(crate::progress::while_busy("reading", || {
-        mesh::read::read_share(&src, rank, size)
-    }))?;
+    let src = phase(comm, checked)?;
+    let loaded = phase(
+        comm,
+        crate::progress::while_busy("reading", || mesh::read::read_share(&src, rank, size)),
+    )?;
     let rule = match cut {
         CutRule::Median => partition::CutRule::Median,
         CutRule::FewestCrossings => partition::CutRule::FewestCrossings,
     };
-    let rows = job.phase(crate::progress::while_busy("partitioning", || {
-        partition::table_row(&job.comm, &loaded.mesh, regions, rule)
-    }))?;
+    let rows = phase(
+        comm,
+        crate::progress::while_busy("partitioning", || {
+            partition::table_row(comm, &loaded.mesh, regions, rule)
+        }),
+    )?;
     if rank == 0 {
         let cut_name = match cut {
             CutRule::Median => "median",

@@ -2,11 +2,11 @@
 //! tile PNGs, the stitched wall and statistics, on every rank of an MPI job.
 
 use crate::cli::{Mode, OnOff, RenderArgs, SiStrategy, Strategy};
-use crate::job::Job;
+use crate::job::phase;
 use crate::output;
 use crate::scene_setup::{self as setup, ArraySpec};
 use anyhow::{bail, Result};
-use comm::Communicator as _;
+use comm::Communicator;
 use compositor::{ColorFormat, Contribution, Image, MultiTile, SingleImage, TileSpec};
 use geom::Rect;
 use serde::Serialize;
@@ -159,9 +159,35 @@ pub fn render(mesh_arg: &str, a: &RenderArgs, wall: Option<Wall>) -> Result<()> 
         print!("{}", crate::backends::help());
         return Ok(());
     }
-    let job = Job::start()?;
-    let (rank, size) = (job.rank(), job.size());
-    let comm = &job.comm;
+    let comm = crate::job::start_mpi()?;
+    let out = run_pipeline(&comm, mesh_arg, a, wall, false)?;
+    if comm.rank() == 0 {
+        eprintln!("{}", out.summary);
+    }
+    Ok(())
+}
+
+/// What a pipeline run hands back: the stitched wall (RGBA8, on rank 0, when asked for or
+/// written) and the statistics (complete on rank 0).
+pub struct Outcome {
+    pub wall: Option<(u32, u32, Vec<u8>)>,
+    /// One line of timing, for rank 0 to print.
+    pub summary: String,
+    pub frames: usize,
+    pub tets_in: u64,
+    pub tets_partitioned: u64,
+}
+
+/// The whole pipeline on `comm`: every rank calls it with the same arguments. With
+/// `collect_wall` rank 0 gets the stitched wall even without `--out`.
+pub fn run_pipeline(
+    comm: &dyn Communicator,
+    mesh_arg: &str,
+    a: &RenderArgs,
+    wall: Option<Wall>,
+    collect_wall: bool,
+) -> Result<Outcome> {
+    let (rank, size) = (comm.rank(), comm.size());
 
     // Options and the wall: the same on every rank, checked collectively all the same.
     let setup = (|| -> Result<_> {
@@ -184,7 +210,7 @@ pub fn render(mesh_arg: &str, a: &RenderArgs, wall: Option<Wall>) -> Result<()> 
         }
         Ok((wall, plan, background, spec))
     })();
-    let (wall, plan, background, spec) = job.phase(setup)?;
+    let (wall, plan, background, spec) = phase(comm, setup)?;
 
     // Read this rank's share.
     let read = (|| -> Result<_> {
@@ -199,7 +225,7 @@ pub fn render(mesh_arg: &str, a: &RenderArgs, wall: Option<Wall>) -> Result<()> 
         };
         Ok((m, surf))
     })();
-    let (local, surface) = job.phase(read)?;
+    let (local, surface) = phase(comm, read)?;
     let mut tets_in = [local.tets.len() as u64];
     comm.allreduce_u64(&mut tets_in, comm::ReduceOp::Sum)?;
     let data_range = setup::global_range(comm, &local)?;
@@ -212,7 +238,7 @@ pub fn render(mesh_arg: &str, a: &RenderArgs, wall: Option<Wall>) -> Result<()> 
         surface,
         &partition::PartitionOptions::default(),
     );
-    let parted = job.phase(parted)?;
+    let parted = phase(comm, parted)?;
     let partition_s = t0.elapsed().as_secs_f64();
 
     // The scene.
@@ -223,7 +249,7 @@ pub fn render(mesh_arg: &str, a: &RenderArgs, wall: Option<Wall>) -> Result<()> 
         let opaque = setup::opaque(&parted.surface, &piece, &a.isosurface, &tf);
         Ok((piece, opaque, tf))
     })();
-    let (piece, opaque, tf) = job.phase(scene)?;
+    let (piece, opaque, tf) = phase(comm, scene)?;
     let bounds = setup::global_bounds(comm, &[parted.mesh.bounds(), parted.surface.bounds()])?;
     let unit_distance = match a.unit_distance {
         Some(u) => u,
@@ -247,12 +273,11 @@ pub fn render(mesh_arg: &str, a: &RenderArgs, wall: Option<Wall>) -> Result<()> 
         }
         Ok(b)
     });
-    let mut backend = job.phase(backend)?;
-    let base_camera = job.phase(setup::camera(
-        a,
-        &bounds,
-        wall.viewport.w as f64 / wall.viewport.h as f64,
-    ))?;
+    let mut backend = phase(comm, backend)?;
+    let base_camera = phase(
+        comm,
+        setup::camera(a, &bounds, wall.viewport.w as f64 / wall.viewport.h as f64),
+    )?;
 
     let tiles: Vec<TileSpec> = wall
         .tiles
@@ -293,7 +318,7 @@ pub fn render(mesh_arg: &str, a: &RenderArgs, wall: Option<Wall>) -> Result<()> 
                     .filter_map(|(i, t)| contribution(i, t, !plan.over).transpose())
                     .collect::<Result<Vec<_>>>()
             });
-        let mine = job.phase(rendered)?;
+        let mine = phase(comm, rendered)?;
         let render_s = rt.elapsed().as_secs_f64();
         let order = if cam.parallel {
             parted.tree.view_order_parallel(cam.direction())
@@ -315,7 +340,7 @@ pub fn render(mesh_arg: &str, a: &RenderArgs, wall: Option<Wall>) -> Result<()> 
             interlace: true,
         };
         let ct = Instant::now();
-        let (outs, cstats) = job.phase(compositor::composite(comm, &tiles, mine, &opts))?;
+        let (outs, cstats) = phase(comm, compositor::composite(comm, &tiles, mine, &opts))?;
         let composite_s = ct.elapsed().as_secs_f64();
         let frame_s = frame_t.elapsed().as_secs_f64();
         let mut maxes = [render_s, composite_s, frame_s];
@@ -339,9 +364,10 @@ pub fn render(mesh_arg: &str, a: &RenderArgs, wall: Option<Wall>) -> Result<()> 
         last = outs;
     }
 
-    if let Some(dir) = &a.out {
-        let written = write_outputs(comm, &wall, dir, &last);
-        job.phase(written)?;
+    let mut stitched = None;
+    if a.out.is_some() || collect_wall {
+        let written = write_outputs(comm, &wall, a.out.as_deref(), &last);
+        stitched = phase(comm, written)?;
     }
     let mut frame_times: Vec<f64> = frames.iter().map(|f| f.frame_s).collect();
     let median_frame_s = median(&mut frame_times);
@@ -363,23 +389,27 @@ pub fn render(mesh_arg: &str, a: &RenderArgs, wall: Option<Wall>) -> Result<()> 
         } else {
             Ok(())
         };
-        job.phase(w)?;
+        phase(comm, w)?;
     }
-    if rank == 0 {
-        eprintln!(
-            "rendered {} frame(s) of {} tets on {size} rank(s) with {}: median frame {:.3} s ({:.2} M tets/s), partition {:.3} s",
-            stats.frames.len(),
-            stats.tets_in,
-            stats.backend,
-            stats.median_frame_s,
-            stats.tets_per_s / 1e6,
-            stats.partition_s
-        );
-    }
-    Ok(())
+    let summary = format!(
+        "rendered {} frame(s) of {} tets on {size} rank(s) with {}: median frame {:.3} s ({:.2} M tets/s), partition {:.3} s",
+        stats.frames.len(),
+        stats.tets_in,
+        stats.backend,
+        stats.median_frame_s,
+        stats.tets_per_s / 1e6,
+        stats.partition_s
+    );
+    Ok(Outcome {
+        wall: stitched,
+        summary,
+        frames: stats.frames.len(),
+        tets_in: stats.tets_in,
+        tets_partitioned: stats.tets_partitioned,
+    })
 }
 
-fn gather_rank_stats(comm: &dyn comm::Communicator, s: RankStats) -> Result<Vec<RankStats>> {
+fn gather_rank_stats(comm: &dyn Communicator, s: RankStats) -> Result<Vec<RankStats>> {
     let bytes = [
         s.render_s.to_le_bytes(),
         s.composite_s.to_le_bytes(),
@@ -403,31 +433,28 @@ fn gather_rank_stats(comm: &dyn comm::Communicator, s: RankStats) -> Result<Vec<
         .collect())
 }
 
-/// Display ranks write their tile; rank 0 gathers every tile and writes the stitched wall.
+/// Display ranks write their tile; rank 0 gathers every tile, stitches the wall, writes it
+/// (when `dir` is given) and returns it.
 fn write_outputs(
-    comm: &dyn comm::Communicator,
+    comm: &dyn Communicator,
     wall: &Wall,
-    dir: &std::path::Path,
+    dir: Option<&std::path::Path>,
     outs: &[compositor::TileOutput],
-) -> Result<()> {
+) -> Result<Option<(u32, u32, Vec<u8>)>> {
     let mut mine = Vec::new();
     let mut result = Ok(());
     for o in outs {
         let px = output::to_rgba8(&o.image.to_rgba_f32());
         let r = o.image.rect;
-        if result.is_ok() {
-            result = output::write_png(
-                &output::path(dir, &format!("tile-{}.png", o.id)),
-                r.w as u32,
-                r.h as u32,
-                px.clone(),
-            );
+        if let (Some(dir), true) = (dir, result.is_ok()) {
+            let name = format!("tile-{}.png", o.id);
+            result = output::write_png(&dir.join(name), r.w as u32, r.h as u32, px.clone());
         }
         mine.extend_from_slice(&(o.id as u64).to_le_bytes());
         mine.extend_from_slice(&px);
     }
-    let gathered = comm.gather(0, &mine)?;
-    if let Some(all) = gathered {
+    let mut stitched = None;
+    if let Some(all) = comm.gather(0, &mine)? {
         let mut tiles = Vec::new();
         for buf in all.iter().filter(|b| b.len() >= 8) {
             let id = u64::from_le_bytes(<[u8; 8]>::try_from(&buf[..8])?) as usize;
@@ -436,14 +463,11 @@ fn write_outputs(
             }
         }
         let v = wall.viewport;
-        if result.is_ok() {
-            result = output::write_png(
-                &output::path(dir, "wall.png"),
-                v.w as u32,
-                v.h as u32,
-                output::stitch(v, &tiles),
-            );
+        let img = output::stitch(v, &tiles);
+        if let (Some(dir), true) = (dir, result.is_ok()) {
+            result = output::write_png(&dir.join("wall.png"), v.w as u32, v.h as u32, img.clone());
         }
+        stitched = Some((v.w as u32, v.h as u32, img));
     }
-    result
+    result.map(|()| stitched)
 }

@@ -19,8 +19,8 @@ pub fn check_text(wall: &Wall) -> String {
     );
     let _ = writeln!(
         s,
-        "{:>4}  {:>6} {:>6} {:>6} {:>6}  {:>5}  {:<12} {:>7}  {}",
-        "tile", "x", "y", "width", "height", "rank", "host", "monitor", "mode"
+        "{:>4}  {:>6} {:>6} {:>6} {:>6}  {:>5}  {:<12} {:>7}  mode",
+        "tile", "x", "y", "width", "height", "rank", "host", "monitor"
     );
     for t in &wall.tiles {
         let mode = match (t.fullscreen, t.window) {

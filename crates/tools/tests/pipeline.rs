@@ -1,0 +1,188 @@
+//! End-to-end pipeline tests under mpirun: the image from P ranks equals the one-rank image
+//! (max 2/255, mean < 0.2/255) for every strategy, mode and wall, one launch per P; and the
+//! `tessera` binary's user-facing errors.
+
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::Duration;
+
+const CHECK: &str = env!("CARGO_BIN_EXE_pipeline_check");
+const TESSERA: &str = env!("CARGO_BIN_EXE_tessera");
+
+fn data(rel: &str) -> String {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(rel);
+    p.to_string_lossy().into_owned()
+}
+
+fn check(np: usize, args: &[&str]) {
+    let out_dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("pipeline-check-{np}-{}", args.len()));
+    let out_dir = out_dir.to_string_lossy().into_owned();
+    let mut all = vec!["--check-out", &out_dir];
+    all.extend_from_slice(args);
+    let stdout = tests::mpirun_ok(np, CHECK, &all, Duration::from_secs(240));
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("pipeline_check on"))
+        .unwrap_or_default();
+    assert!(line.contains(", 0 failed"), "{stdout}");
+    let passed: usize = line
+        .split(": ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(passed >= 30, "too few cases ran: {line}");
+}
+
+#[test]
+fn synthetic_p2() {
+    check(2, &[]);
+}
+
+#[test]
+fn synthetic_p3() {
+    check(3, &[]);
+}
+
+#[test]
+fn synthetic_p4_with_wall() {
+    check(4, &[]);
+}
+
+#[test]
+fn synthetic_p5_with_wall() {
+    check(5, &[]);
+}
+
+#[test]
+fn blunt_fin_p3() {
+    let q = data("blunt-fin/bluntfinq.bin");
+    check(
+        3,
+        &[
+            &data("blunt-fin/bluntfinxyz.bin"),
+            "--iso",
+            "2.5",
+            "--",
+            "--q",
+            &q,
+            "--array",
+            "Density",
+        ],
+    );
+}
+
+#[test]
+fn heated_disk_p3() {
+    check(
+        3,
+        &[
+            &data("heated-disk/disk_out_ref.ex2"),
+            "--iso",
+            "600",
+            "--",
+            "--array",
+            "Temp",
+        ],
+    );
+}
+
+fn tessera(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new("timeout")
+        .arg("60")
+        .arg(TESSERA)
+        .args(args)
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .output()
+        .expect("run tessera");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+fn one_error_line(args: &[&str], needle: &str) {
+    let (code, _, err) = tessera(args);
+    assert_ne!(code, 0, "{args:?} must fail");
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(lines.len(), 1, "{args:?}: one error line expected:\n{err}");
+    assert!(
+        lines[0].contains(needle),
+        "{args:?}: {:?} lacks {needle:?}",
+        lines[0]
+    );
+}
+
+#[test]
+fn user_errors_are_one_line() {
+    one_error_line(
+        &["render", "/nonexistent/mesh.vtu", "--size", "16x16"],
+        "/nonexistent/mesh.vtu",
+    );
+    one_error_line(
+        &[
+            "render",
+            "synthetic:4",
+            "--array",
+            "nope",
+            "--size",
+            "16x16",
+        ],
+        "no array named \"nope\"",
+    );
+    one_error_line(
+        &["render", "synthetic:4", "--mode", "z", "--size", "16x16"],
+        "--mode z",
+    );
+    one_error_line(
+        &[
+            "render",
+            "synthetic:4",
+            "--wall",
+            &format!(
+                "{}/../../walls/desktop-2x2.toml",
+                env!("CARGO_MANIFEST_DIR")
+            ),
+        ],
+        "only 1 MPI rank",
+    );
+    one_error_line(&["render", "synthetic:4", "--size", "0x16"], "--size");
+    one_error_line(
+        &[
+            "render",
+            "synthetic:4",
+            "--backend",
+            "nope",
+            "--size",
+            "16x16",
+        ],
+        "unknown backend",
+    );
+}
+
+#[test]
+fn out_folder_keeps_foreign_files() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("foreign-out");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("wall.png"), b"user data").unwrap();
+    let d = dir.to_string_lossy().into_owned();
+    one_error_line(
+        &["render", "synthetic:4", "--size", "16x16", "--out", &d],
+        "not written by tessera",
+    );
+    assert_eq!(std::fs::read(dir.join("wall.png")).unwrap(), b"user data");
+    // Tessera's own outputs are replaced on the next run.
+    std::fs::remove_file(dir.join("wall.png")).unwrap();
+    for _ in 0..2 {
+        let (code, _, err) = tessera(&["render", "synthetic:4", "--size", "16x16", "--out", &d]);
+        assert_eq!(code, 0, "{err}");
+    }
+    let img = image::open(dir.join("wall.png")).unwrap();
+    assert_eq!((img.width(), img.height()), (16, 16));
+}
