@@ -1,0 +1,375 @@
+//! Distributed recursive coordinate bisection: builds the kd-tree level by level while the
+//! centroids stay on the ranks that hold them.
+//!
+//! Each region is cut across the longest axis of its cells' centroid bounds so that the lower
+//! side gets ⌊n·⌊k/2⌋/k⌋ of its n cells (k = leaves below it), which gives every leaf ⌊N/P⌋ or
+//! ⌈N/P⌉ cells and one convex box for any P. The cut goes through the gap between the largest
+//! centroid coordinate below and the smallest above; when the split rank falls inside a run of
+//! equal coordinates the cut lies on that value and the equal cells are divided by global cell
+//! index (a second selection over their ids), so the count split stays exact.
+
+use crate::dselect::{select_all, DistSel};
+use crate::select::{f64_key, key_f64};
+use crate::tree::{split_box, KdTree, Node};
+use crate::CutRule;
+use comm::{CommError, Communicator, ReduceOp};
+use geom::{Aabb, DVec3};
+
+/// Per-cell geometry the builder reads.
+pub(crate) trait Cells {
+    /// Number of local cells.
+    fn len(&self) -> usize;
+    /// Centroid of local cell `c`.
+    fn centroid(&self, c: u32) -> DVec3;
+    /// Extent of local cell `c` along `axis` (for the fewest-crossings rule).
+    fn extent(&self, c: u32, axis: usize) -> (f64, f64);
+}
+
+/// The tree and the leaf each local cell's centroid fell into.
+#[derive(Debug)]
+pub(crate) struct Built {
+    pub tree: KdTree,
+    pub leaf_of_cell: Vec<u32>,
+}
+
+struct Region {
+    node: usize,
+    parts: usize,
+    first_leaf: usize,
+    cells: Vec<u32>,
+    bx: Aabb,
+}
+
+/// A region's cut: axis, target count below, and (when found) the selected split.
+struct Cut {
+    axis: usize,
+    n: u64,
+    below: u64,
+    /// Cells with key < `key` go below, `> key` above; equal ones below iff id < `id_limit`.
+    key: u64,
+    id_limit: u64,
+    /// For the fewest-crossings rule: the plane, with cells split by centroid < plane.
+    plane: Option<f64>,
+}
+
+/// Builds a kd-tree of `parts` leaves over the cells of every rank. `gid_base` is this rank's
+/// first global cell index. Collective.
+pub(crate) fn build(
+    comm: &dyn Communicator,
+    cells: &dyn Cells,
+    gid_base: u64,
+    root: Aabb,
+    parts: usize,
+    rule: CutRule,
+) -> Result<Built, CommError> {
+    let n_local = cells.len();
+    let mut nodes = vec![Node::Leaf(0)];
+    let mut leaf_of_cell = vec![0u32; n_local];
+    let mut todo = vec![Region {
+        node: 0,
+        parts: parts.max(1),
+        first_leaf: 0,
+        cells: (0..n_local as u32).collect(),
+        bx: root,
+    }];
+    while !todo.is_empty() {
+        let mut active = Vec::new();
+        for r in todo.drain(..) {
+            if r.parts == 1 {
+                nodes[r.node] = Node::Leaf(r.first_leaf);
+                for &c in &r.cells {
+                    leaf_of_cell[c as usize] = r.first_leaf as u32;
+                }
+            } else {
+                active.push(r);
+            }
+        }
+        if active.is_empty() {
+            break;
+        }
+        let mut cuts = region_cuts(comm, cells, &active)?;
+        match rule {
+            CutRule::Median => median_cuts(comm, cells, gid_base, &active, &mut cuts)?,
+            CutRule::FewestCrossings => fewest_crossing_cuts(comm, cells, &active, &mut cuts)?,
+        }
+        // Split every region's cells and find the gap around each cut.
+        let mut halves = Vec::with_capacity(active.len());
+        let mut gaps = Vec::with_capacity(2 * active.len());
+        for (r, cut) in active.iter().zip(&cuts) {
+            let (mut lo_max, mut hi_min) = (f64::NEG_INFINITY, f64::INFINITY);
+            let mut lower = Vec::new();
+            let mut upper = Vec::new();
+            for &c in &r.cells {
+                let x = cells.centroid(c)[cut.axis];
+                if goes_below(cut, x, gid_base + u64::from(c)) {
+                    lo_max = lo_max.max(x);
+                    lower.push(c);
+                } else {
+                    hi_min = hi_min.min(x);
+                    upper.push(c);
+                }
+            }
+            gaps.extend([lo_max, -hi_min]);
+            halves.push((lower, upper));
+        }
+        comm.allreduce_f64(&mut gaps, ReduceOp::Max)?;
+        for (j, ((r, cut), (lower, upper))) in active.into_iter().zip(&cuts).zip(halves).enumerate()
+        {
+            let (a, b) = (gaps[2 * j], -gaps[2 * j + 1]);
+            let value = cut
+                .plane
+                .unwrap_or_else(|| gap_plane(a, b, &r.bx, cut.axis));
+            let (lo, hi) = (r.bx.min[cut.axis], r.bx.max[cut.axis]);
+            let value = if lo <= hi { value.clamp(lo, hi) } else { value };
+            let (lb, ub) = split_box(&r.bx, cut.axis, value);
+            let left = nodes.len();
+            nodes.push(Node::Leaf(0));
+            nodes.push(Node::Leaf(0));
+            nodes[r.node] = Node::Split {
+                axis: cut.axis,
+                value,
+                left,
+                right: left + 1,
+            };
+            let kl = r.parts / 2;
+            todo.push(Region {
+                node: left,
+                parts: kl,
+                first_leaf: r.first_leaf,
+                cells: lower,
+                bx: lb,
+            });
+            todo.push(Region {
+                node: left + 1,
+                parts: r.parts - kl,
+                first_leaf: r.first_leaf + kl,
+                cells: upper,
+                bx: ub,
+            });
+        }
+    }
+    let tree = KdTree::from_nodes(nodes, root)
+        .ok_or_else(|| CommError::Invalid("kd-tree construction produced no tree".into()))?;
+    Ok(Built { tree, leaf_of_cell })
+}
+
+/// Whether a cell with centroid coordinate `x` and global id `gid` goes below `cut`.
+fn goes_below(cut: &Cut, x: f64, gid: u64) -> bool {
+    if let Some(p) = cut.plane {
+        return x < p;
+    }
+    if cut.below == 0 {
+        return false;
+    }
+    let k = f64_key(x);
+    k < cut.key || (k == cut.key && gid < cut.id_limit)
+}
+
+/// The plane in the gap between `a` (largest coordinate below) and `b` (smallest above).
+fn gap_plane(a: f64, b: f64, bx: &Aabb, axis: usize) -> f64 {
+    match (a.is_finite(), b.is_finite()) {
+        (true, true) if a < b => a + (b - a) * 0.5,
+        (true, _) => a,
+        (false, true) => b,
+        (false, false) => {
+            if bx.is_empty() {
+                0.0
+            } else {
+                bx.center()[axis]
+            }
+        }
+    }
+}
+
+/// Global centroid bounds and counts of the regions: the axis and target split of each.
+fn region_cuts(
+    comm: &dyn Communicator,
+    cells: &dyn Cells,
+    active: &[Region],
+) -> Result<Vec<Cut>, CommError> {
+    let mut bounds = Vec::with_capacity(6 * active.len());
+    let mut counts = Vec::with_capacity(active.len());
+    for r in active {
+        let b = Aabb::from_points(r.cells.iter().map(|&c| cells.centroid(c)));
+        bounds.extend([b.min.x, b.min.y, b.min.z, -b.max.x, -b.max.y, -b.max.z]);
+        counts.push(r.cells.len() as u64);
+    }
+    comm.allreduce_f64(&mut bounds, ReduceOp::Min)?;
+    comm.allreduce_u64(&mut counts, ReduceOp::Sum)?;
+    Ok(active
+        .iter()
+        .enumerate()
+        .map(|(j, r)| {
+            let f = &bounds[6 * j..6 * j + 6];
+            let b = Aabb::new(
+                DVec3::new(f[0], f[1], f[2]),
+                DVec3::new(-f[3], -f[4], -f[5]),
+            );
+            let n = counts[j];
+            let axis = if n == 0 {
+                r.bx.longest_axis()
+            } else {
+                b.longest_axis()
+            };
+            let kl = (r.parts / 2) as u128;
+            let below = (u128::from(n) * kl / r.parts as u128) as u64;
+            Cut {
+                axis,
+                n,
+                below,
+                key: 0,
+                id_limit: 0,
+                plane: None,
+            }
+        })
+        .collect())
+}
+
+/// The paper's rule: the exact count split at the median (stage A on coordinates, stage B on
+/// the ids of a run of equal coordinates).
+fn median_cuts(
+    comm: &dyn Communicator,
+    cells: &dyn Cells,
+    gid_base: u64,
+    active: &[Region],
+    cuts: &mut [Cut],
+) -> Result<(), CommError> {
+    let wanted: Vec<usize> = (0..cuts.len())
+        .filter(|&j| cuts[j].below > 0 && cuts[j].below < cuts[j].n)
+        .collect();
+    let mut sels: Vec<DistSel> = wanted
+        .iter()
+        .map(|&j| DistSel::new(active[j].cells.clone(), cuts[j].n, cuts[j].below - 1))
+        .collect();
+    let axes: Vec<usize> = wanted.iter().map(|&j| cuts[j].axis).collect();
+    select_all(comm, &mut sels, &|i, c| f64_key(cells.centroid(c)[axes[i]]))?;
+    let mut ties = Vec::new();
+    for (&j, s) in wanted.iter().zip(&sels) {
+        let got = s
+            .result
+            .ok_or_else(|| CommError::Invalid("selection did not finish".into()))?;
+        let cut = &mut cuts[j];
+        cut.key = got.key;
+        cut.id_limit = u64::MAX;
+        let take = cut.below - got.less;
+        if take < got.equal {
+            ties.push((j, take, got.equal));
+        }
+    }
+    for c in cuts.iter_mut().filter(|c| c.below == c.n) {
+        c.key = u64::MAX;
+        c.id_limit = u64::MAX;
+    }
+    // Stage B: the equal run is divided by global id.
+    let mut sels: Vec<DistSel> = ties
+        .iter()
+        .map(|&(j, take, equal)| {
+            let cut = &cuts[j];
+            let run: Vec<u32> = active[j]
+                .cells
+                .iter()
+                .copied()
+                .filter(|&c| f64_key(cells.centroid(c)[cut.axis]) == cut.key)
+                .collect();
+            DistSel::new(run, equal, take)
+        })
+        .collect();
+    select_all(comm, &mut sels, &|_, c| gid_base + u64::from(c))?;
+    for (&(j, _, _), s) in ties.iter().zip(&sels) {
+        let got = s
+            .result
+            .ok_or_else(|| CommError::Invalid("id selection did not finish".into()))?;
+        cuts[j].id_limit = got.key;
+    }
+    Ok(())
+}
+
+/// Candidate planes per region for the fewest-crossings rule.
+const CANDIDATES: usize = 256;
+/// The split may move this fraction of the region's cells away from the median's.
+const BALANCE_SLACK: f64 = 0.02;
+
+/// Among planes whose split is within 2% of the median's, the one crossing the fewest cells.
+fn fewest_crossing_cuts(
+    comm: &dyn Communicator,
+    cells: &dyn Cells,
+    active: &[Region],
+    cuts: &mut [Cut],
+) -> Result<(), CommError> {
+    // The window: centroid coordinates at ranks below ± slack.
+    let mut sels = Vec::new();
+    let mut owners = Vec::new();
+    for (j, cut) in cuts.iter().enumerate() {
+        if cut.n == 0 {
+            continue;
+        }
+        let slack = (BALANCE_SLACK * cut.n as f64) as u64;
+        let lo = cut.below.saturating_sub(slack).min(cut.n - 1);
+        let hi = (cut.below + slack).min(cut.n - 1);
+        for k in [lo, hi] {
+            sels.push(DistSel::new(active[j].cells.clone(), cut.n, k));
+            owners.push(j);
+        }
+    }
+    let axes: Vec<usize> = owners.iter().map(|&j| cuts[j].axis).collect();
+    select_all(comm, &mut sels, &|i, c| f64_key(cells.centroid(c)[axes[i]]))?;
+    let mut windows = vec![(0.0, 0.0); cuts.len()];
+    for (pair, js) in sels.chunks(2).zip(owners.chunks(2)) {
+        let key = |s: &DistSel| s.result.map(|r| key_f64(r.key)).unwrap_or(0.0);
+        windows[js[0]] = (key(&pair[0]), key(&pair[1]));
+    }
+    // Histograms of crossings and of centroids below each candidate plane.
+    let m = CANDIDATES + 1;
+    let mut hist = vec![0u64; 2 * m * cuts.len()];
+    for (j, (r, cut)) in active.iter().zip(cuts.iter()).enumerate() {
+        if cut.n == 0 {
+            continue;
+        }
+        let (lo, hi) = windows[j];
+        let planes: Vec<f64> = (0..m)
+            .map(|i| lo + (hi - lo) * i as f64 / CANDIDATES as f64)
+            .collect();
+        let h = &mut hist[2 * m * j..2 * m * (j + 1)];
+        let (cross, below) = h.split_at_mut(m);
+        let mut cross_diff = vec![0i64; m + 1];
+        let mut below_hist = vec![0u64; m + 1];
+        for &c in &r.cells {
+            let (a, b) = cells.extent(c, cut.axis);
+            // planes strictly inside (a, b)
+            let first = planes.partition_point(|&p| p <= a);
+            let end = planes.partition_point(|&p| p < b);
+            if first < end {
+                cross_diff[first] += 1;
+                cross_diff[end] -= 1;
+            }
+            // centroid < plane for planes after the centroid
+            let x = cells.centroid(c)[cut.axis];
+            below_hist[planes.partition_point(|&p| p <= x)] += 1;
+        }
+        let (mut run, mut acc) = (0i64, 0u64);
+        for i in 0..m {
+            run += cross_diff[i];
+            acc += below_hist[i];
+            cross[i] = run.max(0) as u64;
+            below[i] = acc;
+        }
+    }
+    comm.allreduce_u64(&mut hist, ReduceOp::Sum)?;
+    for (j, cut) in cuts.iter_mut().enumerate() {
+        if cut.n == 0 {
+            continue;
+        }
+        let h = &hist[2 * m * j..2 * m * (j + 1)];
+        let (cross, below) = h.split_at(m);
+        let slack = (BALANCE_SLACK * cut.n as f64).max(1.0);
+        let (lo, hi) = windows[j];
+        let best = (0..m)
+            .filter(|&i| (below[i] as f64 - cut.below as f64).abs() <= slack)
+            .min_by_key(|&i| (cross[i], below[i].abs_diff(cut.below)));
+        cut.plane = Some(match best {
+            Some(i) => lo + (hi - lo) * i as f64 / CANDIDATES as f64,
+            None => lo + (hi - lo) * 0.5,
+        });
+    }
+    Ok(())
+}
