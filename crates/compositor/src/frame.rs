@@ -1,0 +1,350 @@
+//! One frame: validate and exchange footprints (one allgather), plan every tile, gather each
+//! member's chunk, run the single-image schedule, collect at display ranks, agree on errors.
+
+use crate::image::Image;
+use crate::layout::{Footprint, Layout};
+use crate::net::Net;
+use crate::plan::{plan_tiles, Contributors, TilePlan};
+use crate::single::{Group, Piece};
+use crate::sparse::{over, Op, Sparse};
+use crate::stats::FrameStats;
+use crate::{CompositeError, Contribution, Mode, Options, TileOutput, TileSpec, FAR_DEPTH};
+use comm::{Communicator, ReduceOp};
+use geom::Rect;
+use std::collections::HashMap;
+use std::time::Instant;
+
+const TAG_BASE: u32 = 1 << 16;
+const TAG_CHUNK: u32 = 1;
+const TAG_COLLECT: u32 = 250;
+const MAX_TILES: usize = 1 << 20;
+
+/// Composite one frame. Collective: every rank calls it with the same `tiles` and `opts`.
+///
+/// `mine` holds at most one contribution per tile, each image covering its footprint (a
+/// sub-rect of the tile's rect, any colour format, depth required in z mode). Returns the
+/// tiles this rank displays (full tile rect, in `opts.format`, background applied; depth in
+/// z mode) and this rank's statistics. An error on any rank is an error on every rank.
+pub fn composite(
+    comm: &dyn Communicator,
+    tiles: &[TileSpec],
+    mine: Vec<Contribution>,
+    opts: &Options,
+) -> Result<(Vec<TileOutput>, FrameStats), CompositeError> {
+    let t0 = Instant::now();
+    let (p, me) = (comm.size(), comm.rank());
+    let local = validate(p, tiles, mine, opts);
+    let payload = match &local {
+        Ok(c) => encode_footprints(c),
+        Err(msg) => [&[1u8][..], msg.as_bytes()].concat(),
+    };
+    let all = comm.allgather(&payload)?;
+    let contrib = gather_contributors(&all, tiles, opts)?;
+    let mine = local.map_err(|msg| CompositeError::Invalid { rank: me, msg })?;
+    let pixels: Vec<usize> = tiles.iter().map(|t| t.rect.area() as usize).collect();
+    let displays: Vec<usize> = tiles.iter().map(|t| t.display_rank).collect();
+    let plans = plan_tiles(p, &pixels, &displays, &contrib, opts)?;
+
+    let z = opts.mode == Mode::Z;
+    let mut net = Net::new(comm, opts.format, opts.compress, z);
+    // A communication error returns at once: peers waiting on this rank then fail in their
+    // communicator (thread ranks report PeerFailed; MPI errors abort the job).
+    let out = run_frame(&mut net, tiles, &contrib, &plans, mine, opts)?;
+    // Agree on deferred failures (bad messages): the lowest failing rank, or none.
+    let mut flag = [if net.deferred.is_some() {
+        me as u64
+    } else {
+        u64::MAX
+    }];
+    comm.allreduce_u64(&mut flag, ReduceOp::Min)?;
+    if let Some(e) = net.deferred.take() {
+        return Err(e);
+    }
+    if flag[0] != u64::MAX {
+        return Err(CompositeError::PeerFailed(flag[0] as usize));
+    }
+    let mut stats = net.stats;
+    stats.total_s = t0.elapsed().as_secs_f64();
+    Ok((out, stats))
+}
+
+/// Local checks; returns this rank's contributions by tile index.
+fn validate(
+    p: usize,
+    tiles: &[TileSpec],
+    mine: Vec<Contribution>,
+    opts: &Options,
+) -> Result<Vec<(usize, Image)>, String> {
+    if tiles.len() > MAX_TILES {
+        return Err(format!("{} tiles (at most {MAX_TILES})", tiles.len()));
+    }
+    let mut index = HashMap::new();
+    for (i, t) in tiles.iter().enumerate() {
+        if t.display_rank >= p {
+            return Err(format!(
+                "tile {}: display rank {} of {p} ranks",
+                t.id, t.display_rank
+            ));
+        }
+        if t.rect.is_empty() || Layout::new(t.rect.w as usize, t.rect.h as usize, false).is_none() {
+            return Err(format!("tile {}: bad rect {:?}", t.id, t.rect));
+        }
+        if index.insert(t.id, i).is_some() {
+            return Err(format!("tile id {} given twice", t.id));
+        }
+    }
+    if let Mode::Over { order } = &opts.mode {
+        let mut seen = vec![false; p];
+        if order.len() != p
+            || order
+                .iter()
+                .any(|&r| r >= p || std::mem::replace(&mut seen[r], true))
+        {
+            return Err(format!(
+                "over order {order:?} is not a permutation of 0..{p}"
+            ));
+        }
+    }
+    let mut out: Vec<(usize, Image)> = Vec::with_capacity(mine.len());
+    for c in mine {
+        let t = *index
+            .get(&c.tile)
+            .ok_or_else(|| format!("contribution to unknown tile {}", c.tile))?;
+        if out.iter().any(|x| x.0 == t) {
+            return Err(format!("two contributions to tile {}", c.tile));
+        }
+        if c.image.rect.is_empty() {
+            continue;
+        }
+        if !tiles[t].rect.contains_rect(&c.image.rect) {
+            return Err(format!(
+                "tile {}: footprint {:?} outside the tile {:?}",
+                c.tile, c.image.rect, tiles[t].rect
+            ));
+        }
+        c.image
+            .validate()
+            .map_err(|e| format!("tile {}: {e}", c.tile))?;
+        if opts.mode == Mode::Z && c.image.depth.is_none() {
+            return Err(format!("tile {}: z mode needs depth", c.tile));
+        }
+        out.push((t, c.image));
+    }
+    Ok(out)
+}
+
+fn encode_footprints(c: &[(usize, Image)]) -> Vec<u8> {
+    let mut b = vec![0u8];
+    for (t, img) in c {
+        b.extend_from_slice(&(*t as u32).to_le_bytes());
+        for v in [img.rect.x, img.rect.y, img.rect.w, img.rect.h] {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    b
+}
+
+/// Per tile: contributors in blend order with their footprint areas; an error if any rank
+/// reported one (the lowest such rank's message, on every rank).
+fn gather_contributors(
+    all: &[Vec<u8>],
+    tiles: &[TileSpec],
+    opts: &Options,
+) -> Result<Contributors, CompositeError> {
+    if let Some((rank, b)) = all.iter().enumerate().find(|(_, b)| b.first() != Some(&0)) {
+        return Err(CompositeError::Invalid {
+            rank,
+            msg: String::from_utf8_lossy(b.get(1..).unwrap_or_default()).into_owned(),
+        });
+    }
+    let mut contrib: Contributors = vec![Vec::new(); tiles.len()];
+    for (rank, b) in all.iter().enumerate() {
+        let body = &b[1..];
+        if body.len() % 36 != 0 {
+            return Err(CompositeError::Decode {
+                from: rank,
+                msg: format!("footprint list of {} bytes", body.len()),
+            });
+        }
+        for rec in body.chunks_exact(36) {
+            let t = u32::from_le_bytes([rec[0], rec[1], rec[2], rec[3]]) as usize;
+            let v: Vec<i64> = rec[4..]
+                .chunks_exact(8)
+                .map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+                .collect();
+            let r = Rect::new(v[0], v[1], v[2], v[3]);
+            if t >= tiles.len() || !tiles[t].rect.contains_rect(&r) || r.is_empty() {
+                return Err(CompositeError::Decode {
+                    from: rank,
+                    msg: format!("footprint {r:?} for tile index {t}"),
+                });
+            }
+            contrib[t].push((rank, r));
+        }
+    }
+    if let Mode::Over { order } = &opts.mode {
+        let mut pos = vec![0usize; order.len()];
+        order.iter().enumerate().for_each(|(i, &r)| pos[r] = i);
+        contrib.iter_mut().for_each(|c| c.sort_by_key(|x| pos[x.0]));
+    }
+    Ok(contrib)
+}
+
+/// Everything after planning; returns the displayed tiles.
+fn run_frame(
+    net: &mut Net<'_>,
+    tiles: &[TileSpec],
+    contrib: &Contributors,
+    plans: &[Option<TilePlan>],
+    mine: Vec<(usize, Image)>,
+    opts: &Options,
+) -> Result<Vec<TileOutput>, CompositeError> {
+    let me = net.comm.rank();
+    let p = net.comm.size();
+    let op = if net.z { Op::Z } else { Op::Over };
+    let involved = |t: usize| {
+        tiles[t].display_rank == me
+            || plans[t]
+                .as_ref()
+                .is_some_and(|pl| pl.members.contains(&me) || contrib[t].iter().any(|x| x.0 == me))
+    };
+    // Layouts and footprints for the tiles this rank touches.
+    let mut geo: HashMap<usize, (Layout, Vec<Option<Footprint>>)> = HashMap::new();
+    for t in (0..tiles.len()).filter(|&t| involved(t)) {
+        let r = tiles[t].rect;
+        let layout = Layout::new(r.w as usize, r.h as usize, opts.interlace).ok_or_else(|| {
+            CompositeError::Invalid {
+                rank: me,
+                msg: format!("tile {} too large", tiles[t].id),
+            }
+        })?;
+        let mut fps: Vec<Option<Footprint>> = (0..p).map(|_| None).collect();
+        for &(rank, f) in &contrib[t] {
+            let (x0, y0) = ((f.x - r.x) as usize, (f.y - r.y) as usize);
+            fps[rank] = Some(layout.footprint(x0, y0, x0 + f.w as usize, y0 + f.h as usize));
+        }
+        geo.insert(t, (layout, fps));
+    }
+    let tag = |t: usize| TAG_BASE + (t as u32) * 256;
+
+    // Phase 1: my images to the members whose chunks hold them.
+    let mut kept: HashMap<usize, Sparse> = HashMap::new();
+    for (t, img) in &mine {
+        let (Some(plan), Some((layout, _))) = (&plans[*t], geo.get(t)) else {
+            continue;
+        };
+        let t0 = Instant::now();
+        let s = layout.sparse_of(&tiles[*t].rect, img, net.z);
+        net.stats.compress_s += t0.elapsed().as_secs_f64();
+        let owner = plan
+            .chunks
+            .iter()
+            .position(|c| c.contains(&me))
+            .map(|j| plan.members[j]);
+        match owner {
+            Some(o) if o != me => net.send(o, tag(*t) + TAG_CHUNK, &s)?,
+            _ => {
+                kept.insert(*t, s);
+            }
+        }
+    }
+
+    // Phase 2: each group I belong to, in tile order.
+    let mut finals: HashMap<usize, Piece> = HashMap::new();
+    for (t, plan) in plans.iter().enumerate() {
+        let Some(plan) = plan else { continue };
+        let Some(j) = plan.members.iter().position(|&m| m == me) else {
+            continue;
+        };
+        let (layout, fps) = &geo[&t];
+        let n = layout.pixels();
+        let others: Vec<(usize, u32, usize)> = plan.chunks[j]
+            .iter()
+            .filter(|&&c| c != me)
+            .map(|&c| (c, tag(t) + TAG_CHUNK, n))
+            .collect();
+        let mut got = net.exchange(&[], &others)?.into_iter();
+        let imgs: Vec<Option<Sparse>> = plan.chunks[j]
+            .iter()
+            .map(|&c| if c == me { kept.remove(&t) } else { got.next() })
+            .collect();
+        let start = net
+            .blend_all(imgs, op)
+            .unwrap_or_else(|| Sparse::empty(n, net.z));
+        let group = Group {
+            fps,
+            w: layout.w,
+            n,
+            op,
+            tag: tag(t),
+        };
+        let piece = group.run(net, &plan.schedule, &plan.members, &plan.chunks, j, start)?;
+        if let Some(pc) = piece {
+            if group.touches(&plan.chunks, pc.lo, pc.hi) {
+                let d = tiles[t].display_rank;
+                if d == me {
+                    finals.insert(t, pc);
+                } else {
+                    net.send(d, tag(t) + TAG_COLLECT, &pc.img)?;
+                }
+            }
+        }
+    }
+
+    // Phase 3: collect my display tiles.
+    let mut out = Vec::new();
+    for (t, spec) in tiles
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.display_rank == me)
+    {
+        let (layout, fps) = &geo[&t];
+        let n = layout.pixels();
+        let mut color = vec![[0.0f32; 4]; n];
+        let mut depth = net.z.then(|| vec![FAR_DEPTH; n]);
+        if let Some(plan) = &plans[t] {
+            let group = Group {
+                fps,
+                w: layout.w,
+                n,
+                op,
+                tag: tag(t),
+            };
+            let mut pieces: Vec<(usize, Option<Sparse>)> = Vec::new();
+            let mut recvs = Vec::new();
+            for (i, range) in plan
+                .schedule
+                .final_pieces(plan.members.len(), n)
+                .into_iter()
+                .enumerate()
+            {
+                let Some((lo, hi)) = range else { continue };
+                if !group.touches(&plan.chunks, lo, hi) {
+                    continue;
+                }
+                if plan.members[i] == me {
+                    pieces.push((lo, finals.remove(&t).map(|pc| pc.img)));
+                } else {
+                    recvs.push((plan.members[i], tag(t) + TAG_COLLECT, hi - lo));
+                    pieces.push((lo, None));
+                }
+            }
+            let mut got = net.exchange(&[], &recvs)?.into_iter();
+            let t0 = Instant::now();
+            for (lo, img) in pieces {
+                if let Some(img) = img.or_else(|| got.next()) {
+                    layout.write(lo, &img, &mut color, depth.as_deref_mut());
+                }
+            }
+            net.stats.blend_s += t0.elapsed().as_secs_f64();
+        }
+        let t0 = Instant::now();
+        let bg = opts.background;
+        color.iter_mut().for_each(|c| *c = over(*c, bg));
+        let image = Image::from_rgba_f32(spec.rect, opts.format, &color, depth)
+            .map_err(|msg| CompositeError::Invalid { rank: me, msg })?;
+        net.stats.blend_s += t0.elapsed().as_secs_f64();
+        out.push(TileOutput { id: spec.id, image });
+    }
+    Ok(out)
+}

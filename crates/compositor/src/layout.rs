@@ -1,0 +1,213 @@
+//! A tile's pixel order: row-major, or interlaced (rows in bit-reversed order, so that any
+//! contiguous range of pixels samples the whole tile); footprints in that order; conversion
+//! between images and the sparse pixel ranges that strategies split.
+
+use crate::image::Image;
+use crate::sparse::{Builder, Sparse};
+use crate::FAR_DEPTH;
+use geom::Rect;
+
+/// Pixel order of one tile of `w × h` pixels: linear index `i` is row `slot_row[i / w]`,
+/// column `i % w`.
+pub(crate) struct Layout {
+    pub(crate) w: usize,
+    pub(crate) h: usize,
+    slot_row: Vec<u32>,
+}
+
+impl Layout {
+    /// The order of a `w × h` tile; `None` if it has 2^32 pixels or more.
+    pub(crate) fn new(w: usize, h: usize, interlace: bool) -> Option<Layout> {
+        let n = w.checked_mul(h)?;
+        if n >= u32::MAX as usize {
+            return None;
+        }
+        let slot_row = if interlace && h > 2 {
+            let bits = usize::BITS - (h - 1).leading_zeros();
+            (0..1usize << bits)
+                .map(|s| (s.reverse_bits() >> (usize::BITS - bits)) as u32)
+                .filter(|&r| (r as usize) < h)
+                .collect()
+        } else {
+            (0..h as u32).collect()
+        };
+        Some(Layout { w, h, slot_row })
+    }
+
+    pub(crate) fn pixels(&self) -> usize {
+        self.w * self.h
+    }
+
+    /// Index of a footprint (tile-relative `x0..x1`, `y0..y1`) for fast overlap tests.
+    pub(crate) fn footprint(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> Footprint {
+        let mut pre = Vec::with_capacity(self.h + 1);
+        pre.push(0u32);
+        let mut acc = 0u32;
+        for &r in &self.slot_row {
+            acc += u32::from((r as usize) >= y0 && (r as usize) < y1);
+            pre.push(acc);
+        }
+        Footprint {
+            x0,
+            x1,
+            y0,
+            y1,
+            pre,
+        }
+    }
+
+    /// The sparse form of `img` (whose rect lies inside `tile`), over the tile's whole order.
+    /// Over mode (`z == false`): active where alpha > 0; z mode: where depth < far.
+    pub(crate) fn sparse_of(&self, tile: &Rect, img: &Image, z: bool) -> Sparse {
+        let (fx0, fy0) = (
+            (img.rect.x - tile.x) as usize,
+            (img.rect.y - tile.y) as usize,
+        );
+        let (fw, fh) = (img.rect.w as usize, img.rect.h as usize);
+        let mut b = Builder::new(z);
+        let depth = img.depth.as_deref();
+        for &row in &self.slot_row {
+            let row = row as usize;
+            if row < fy0 || row >= fy0 + fh {
+                b.skip(self.w);
+                continue;
+            }
+            b.skip(fx0);
+            let base = (row - fy0) * fw;
+            let pb = img.format.bytes_per_pixel();
+            let c = img.format.get_all(&img.color[base * pb..(base + fw) * pb]);
+            match depth.filter(|_| z) {
+                Some(d) => {
+                    let d = &d[base..base + fw];
+                    b.push_filtered(&c, Some(d), |i| d[i] < FAR_DEPTH);
+                }
+                None => b.push_filtered(&c, None, |i| c[i][3] > 0.0),
+            }
+            b.skip(self.w - fx0 - fw);
+        }
+        b.finish()
+    }
+
+    /// Write the active pixels of `piece` (starting at linear index `lo`) into row-major
+    /// buffers of the tile.
+    pub(crate) fn write(
+        &self,
+        lo: usize,
+        piece: &Sparse,
+        color: &mut [[f32; 4]],
+        depth: Option<&mut [f32]>,
+    ) {
+        let mut depth = depth;
+        piece.for_each_active(|off, c, d| {
+            let i = lo + off;
+            let (slot, x) = (i / self.w, i % self.w);
+            let at = self.slot_row[slot] as usize * self.w + x;
+            color[at] = c;
+            if let Some(dv) = depth.as_deref_mut() {
+                dv[at] = d;
+            }
+        });
+    }
+}
+
+/// A footprint rectangle of a tile, with prefix counts of its rows in layout order.
+pub(crate) struct Footprint {
+    x0: usize,
+    x1: usize,
+    y0: usize,
+    y1: usize,
+    /// `pre[s]`: how many of the first `s` slots hold a row of the footprint.
+    pre: Vec<u32>,
+}
+
+impl Footprint {
+    fn slot_in(&self, s: usize) -> bool {
+        self.pre[s + 1] > self.pre[s]
+    }
+
+    fn cols_overlap(&self, a: usize, b: usize) -> bool {
+        a < self.x1 && b > self.x0
+    }
+
+    /// Whether any pixel of the linear range `lo..hi` lies in the footprint.
+    pub(crate) fn touches(&self, w: usize, lo: usize, hi: usize) -> bool {
+        if lo >= hi || self.y0 >= self.y1 {
+            return false;
+        }
+        let (s0, s1) = (lo / w, (hi - 1) / w);
+        if s0 == s1 {
+            return self.slot_in(s0) && self.cols_overlap(lo % w, (hi - 1) % w + 1);
+        }
+        (self.slot_in(s0) && self.cols_overlap(lo % w, w))
+            || (self.slot_in(s1) && self.cols_overlap(0, (hi - 1) % w + 1))
+            || self.pre[s1] > self.pre[s0 + 1]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::ColorFormat;
+
+    #[test]
+    fn interlace_is_a_permutation_that_spreads() {
+        let l = Layout::new(3, 11, true).unwrap();
+        let mut rows = l.slot_row.clone();
+        assert_eq!(&rows[..4], &[0, 8, 4, 2]);
+        rows.sort_unstable();
+        assert_eq!(rows, (0..11).collect::<Vec<u32>>());
+        assert!(Layout::new(1 << 16, 1 << 16, false).is_none());
+    }
+
+    #[test]
+    fn touches_agrees_with_brute_force() {
+        for interlace in [false, true] {
+            let l = Layout::new(7, 9, interlace).unwrap();
+            let fp = l.footprint(2, 3, 5, 6);
+            let inside = |i: usize| {
+                let (r, x) = (l.slot_row[i / 7] as usize, i % 7);
+                (3..6).contains(&r) && (2..5).contains(&x)
+            };
+            for lo in 0..63 {
+                for hi in lo..=63 {
+                    assert_eq!(
+                        fp.touches(7, lo, hi),
+                        (lo..hi).any(inside),
+                        "{lo}..{hi} {interlace}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn sparse_of_and_write_invert() {
+        let tile = Rect::new(10, 20, 5, 4);
+        let fp = Rect::new(11, 21, 3, 2);
+        let px: Vec<[f32; 4]> = (0..6)
+            .map(|i| {
+                if i == 2 {
+                    [0.0; 4]
+                } else {
+                    [0.1, 0.0, 0.0, 0.5]
+                }
+            })
+            .collect();
+        let img = Image::from_rgba_f32(fp, ColorFormat::Rgba32F, &px, None).unwrap();
+        let l = Layout::new(5, 4, true).unwrap();
+        let s = l.sparse_of(&tile, &img, false);
+        assert_eq!((s.len(), s.active()), (20, 5));
+        let mut out = vec![[0.0; 4]; 20];
+        l.write(0, &s, &mut out, None);
+        for y in 0..4 {
+            for x in 0..5 {
+                let want = if (1..3).contains(&y) && (1..4).contains(&x) {
+                    px[(y - 1) * 3 + x - 1]
+                } else {
+                    [0.0; 4]
+                };
+                assert_eq!(out[y * 5 + x], want);
+            }
+        }
+    }
+}
