@@ -123,24 +123,9 @@ fn contribution(
     let Some(fp) = t.footprint.and_then(|f| f.intersect(&t.rect)) else {
         return Ok(None);
     };
-    let (ox, oy) = ((fp.x - t.rect.x) as usize, (fp.y - t.rect.y) as usize);
-    let tw = t.rect.w as usize;
-    let mut color = Vec::with_capacity(fp.area() as usize);
-    let mut depth = Vec::with_capacity(if with_depth { fp.area() as usize } else { 0 });
-    for y in 0..fp.h as usize {
-        let row = (oy + y) * tw + ox;
-        color.extend_from_slice(&t.color[row..row + fp.w as usize]);
-        if with_depth {
-            depth.extend_from_slice(&t.depth[row..row + fp.w as usize]);
-        }
-    }
-    let image = Image::from_rgba_f32(
-        fp,
-        ColorFormat::Rgba32F,
-        &color,
-        with_depth.then_some(depth),
-    )
-    .map_err(anyhow::Error::msg)?;
+    let depth = with_depth.then_some(t.depth.as_slice());
+    let image = Image::from_region(t.rect, &t.color, depth, fp, ColorFormat::Rgba32F)
+        .map_err(anyhow::Error::msg)?;
     Ok(Some(Contribution { tile, image }))
 }
 
@@ -178,6 +163,255 @@ pub struct Outcome {
     pub tets_partitioned: u64,
 }
 
+/// A prepared pipeline: read, partitioned, with its scene and backend ready; each call of
+/// [`Session::frame`] renders and composites one frame for a camera. Every rank holds one and
+/// calls its methods in step.
+pub struct Session<'c> {
+    comm: &'c dyn Communicator,
+    wall: Wall,
+    plan: Plan,
+    scene: renderer::Scene,
+    backend: Box<dyn renderer::Backend>,
+    tree: partition::KdTree,
+    bounds: geom::Aabb,
+    base_camera: geom::camera::Camera,
+    tiles: Vec<TileSpec>,
+    background: [f32; 4],
+    radix_k: Option<usize>,
+    /// Tets read, over all ranks.
+    pub tets_in: u64,
+    /// Tets after partitioning and clipping, over all ranks.
+    pub tets_partitioned: u64,
+    pub partition_s: f64,
+}
+
+/// What one frame took on this rank.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FrameTimes {
+    pub render_s: f64,
+    pub composite_s: f64,
+    pub bytes_sent: u64,
+}
+
+impl<'c> Session<'c> {
+    /// Read, partition and set up the scene. `wall` overrides `--wall`/`--size`. Collective.
+    pub fn prepare(
+        comm: &'c dyn Communicator,
+        mesh_arg: &str,
+        a: &RenderArgs,
+        wall: Option<Wall>,
+    ) -> Result<Session<'c>> {
+        let (rank, size) = (comm.rank(), comm.size());
+        // Options and the wall: the same on every rank, checked collectively all the same.
+        let setup = (|| -> Result<_> {
+            let wall = match wall.clone() {
+                Some(w) => w,
+                None => wall_of(a)?,
+            };
+            wall.check_world(size).map_err(anyhow::Error::msg)?;
+            let plan = plan(a, wall.tiles.len())?;
+            let background = setup::rgb(&a.background, "--background")?;
+            let spec = ArraySpec::parse(a.array.as_deref())?;
+            if a.frames == 0 {
+                bail!("--frames must be at least 1");
+            }
+            if let Some(dir) = &a.out {
+                if rank == 0 {
+                    let ids: Vec<usize> = wall.tiles.iter().map(|t| t.id).collect();
+                    output::prepare_dir(dir, &output::output_names(&ids))?;
+                }
+            }
+            Ok((wall, plan, background, spec))
+        })();
+        let (wall, plan, background, spec) = phase(comm, setup)?;
+
+        // Read this rank's share.
+        let read = (|| -> Result<_> {
+            let src = mesh::read::MeshSource::parse(mesh_arg, a.q.clone())?.with_time(a.time);
+            let loaded = crate::progress::while_busy("reading", || {
+                mesh::read::read_share(&src, rank, size)
+            })?;
+            let m = setup::select_scalar(loaded.mesh, &spec, &src.describe())?;
+            let surf = if rank == 0 {
+                setup::file_surfaces(a, loaded.surface)?
+            } else {
+                mesh::Surface::default()
+            };
+            Ok((m, surf))
+        })();
+        let (local, surface) = phase(comm, read)?;
+        let mut tets_in = [local.tets.len() as u64];
+        comm.allreduce_u64(&mut tets_in, comm::ReduceOp::Sum)?;
+        let data_range = setup::global_range(comm, &local)?;
+
+        // Partition.
+        let t0 = Instant::now();
+        let parted = partition::partition(
+            comm,
+            local,
+            surface,
+            &partition::PartitionOptions::default(),
+        );
+        let parted = phase(comm, parted)?;
+        let partition_s = t0.elapsed().as_secs_f64();
+
+        // The scene.
+        let scene = (|| -> Result<_> {
+            let range = setup::scalar_range(a, data_range)?;
+            let tf = setup::transfer_function(a, range)?;
+            let piece = setup::piece(&parted.mesh)?;
+            let opaque = setup::opaque(&parted.surface, &piece, &a.isosurface, &tf)?;
+            Ok((piece, opaque, tf))
+        })();
+        let (piece, opaque, tf) = phase(comm, scene)?;
+        let bounds = setup::global_bounds(comm, &[parted.mesh.bounds(), parted.surface.bounds()])?;
+        let unit_distance = match a.unit_distance {
+            Some(u) => u,
+            None => renderer::transfer::default_unit_distance(
+                bounds.diagonal(),
+                parted.mesh.source_cells.max(1),
+            ),
+        };
+        let scene = renderer::Scene {
+            piece,
+            opaque,
+            tf,
+            unit_distance: unit_distance as f32,
+            volume: a.volume == OnOff::On,
+            generation: 1,
+        };
+        let backend = crate::backends::create(&a.backend).and_then(|b| {
+            scene.validate()?;
+            if !(unit_distance > 0.0 && unit_distance.is_finite()) {
+                bail!("--unit-distance must be positive, got {unit_distance}");
+            }
+            Ok(b)
+        });
+        let backend = phase(comm, backend)?;
+        let base_camera = phase(
+            comm,
+            setup::camera(a, &bounds, wall.viewport.w as f64 / wall.viewport.h as f64),
+        )?;
+        let tiles = wall
+            .tiles
+            .iter()
+            .map(|t| TileSpec {
+                id: t.id,
+                rect: t.viewport,
+                display_rank: t.display_rank,
+            })
+            .collect();
+        let bg = wall.background;
+        let background = if a.wall.is_some() && background == [0.0; 3] {
+            bg
+        } else {
+            background
+        };
+        Ok(Session {
+            comm,
+            wall,
+            plan,
+            scene,
+            backend,
+            tree: parted.tree,
+            bounds,
+            base_camera,
+            tiles,
+            background: [
+                background[0] as f32,
+                background[1] as f32,
+                background[2] as f32,
+                1.0,
+            ],
+            radix_k: a.radix_k,
+            tets_in: tets_in[0],
+            tets_partitioned: parted.stats.tets_total,
+            partition_s,
+        })
+    }
+
+    /// The camera after `--camera` or the reset and moves of the options.
+    pub fn base_camera(&self) -> geom::camera::Camera {
+        self.base_camera
+    }
+
+    /// Bounds of the whole data set (all ranks).
+    pub fn bounds(&self) -> geom::Aabb {
+        self.bounds
+    }
+
+    pub fn wall(&self) -> &Wall {
+        &self.wall
+    }
+
+    /// Replace the transfer function (the same on every rank).
+    pub fn set_transfer_function(&mut self, tf: renderer::transfer::TransferFunction) {
+        self.scene.tf = tf;
+        self.scene.generation += 1;
+    }
+
+    /// Render and composite one frame seen through `cam`: the display ranks get their tile.
+    /// Collective.
+    pub fn frame(
+        &mut self,
+        cam: &geom::camera::Camera,
+    ) -> Result<(Vec<compositor::TileOutput>, FrameTimes)> {
+        let comm = self.comm;
+        let rects: Vec<Rect> = self.tiles.iter().map(|t| t.rect).collect();
+        let mut view = renderer::FrameView::new(
+            *cam,
+            self.wall.viewport.w as u32,
+            self.wall.viewport.h as u32,
+            rects,
+        );
+        view.near_far = Some(cam.clipping_range(&self.bounds));
+        let rt = Instant::now();
+        let over = self.plan.over;
+        let tiles = &self.tiles;
+        let rendered = self
+            .backend
+            .render(&self.scene, &view)
+            .map_err(anyhow::Error::from)
+            .and_then(|(imgs, _timings)| {
+                imgs.iter()
+                    .zip(tiles)
+                    .filter_map(|(t, spec)| contribution(spec.id, t, !over).transpose())
+                    .collect::<Result<Vec<_>>>()
+            });
+        let mine = phase(comm, rendered)?;
+        let render_s = rt.elapsed().as_secs_f64();
+        let order = if cam.parallel {
+            self.tree.view_order_parallel(cam.direction())
+        } else {
+            self.tree.view_order(cam.position)
+        };
+        let opts = compositor::Options {
+            mode: if over {
+                compositor::Mode::Over { order }
+            } else {
+                compositor::Mode::Z
+            },
+            strategy: self.plan.strategy,
+            single: self.plan.single,
+            radix_k: self.radix_k,
+            background: self.background,
+            compress: false,
+            format: ColorFormat::Rgba32F,
+            interlace: true,
+        };
+        let ct = Instant::now();
+        let (outs, cstats) = phase(comm, compositor::composite(comm, &self.tiles, mine, &opts))?;
+        Ok((
+            outs,
+            FrameTimes {
+                render_s,
+                composite_s: ct.elapsed().as_secs_f64(),
+                bytes_sent: cstats.bytes_sent,
+            },
+        ))
+    }
+}
+
 /// The whole pipeline on `comm`: every rank calls it with the same arguments. With
 /// `collect_wall` rank 0 gets the stitched wall even without `--out`.
 pub fn run_pipeline(
@@ -188,170 +422,25 @@ pub fn run_pipeline(
     collect_wall: bool,
 ) -> Result<Outcome> {
     let (rank, size) = (comm.rank(), comm.size());
-
-    // Options and the wall: the same on every rank, checked collectively all the same.
-    let setup = (|| -> Result<_> {
-        let wall = match wall.clone() {
-            Some(w) => w,
-            None => wall_of(a)?,
-        };
-        wall.check_world(size).map_err(anyhow::Error::msg)?;
-        let plan = plan(a, wall.tiles.len())?;
-        let background = setup::rgb(&a.background, "--background")?;
-        let spec = ArraySpec::parse(a.array.as_deref())?;
-        if a.frames == 0 {
-            bail!("--frames must be at least 1");
-        }
-        if let Some(dir) = &a.out {
-            if rank == 0 {
-                let ids: Vec<usize> = wall.tiles.iter().map(|t| t.id).collect();
-                output::prepare_dir(dir, &output::output_names(&ids))?;
-            }
-        }
-        Ok((wall, plan, background, spec))
-    })();
-    let (wall, plan, background, spec) = phase(comm, setup)?;
-
-    // Read this rank's share.
-    let read = (|| -> Result<_> {
-        let src = mesh::read::MeshSource::parse(mesh_arg, a.q.clone())?.with_time(a.time);
-        let loaded =
-            crate::progress::while_busy("reading", || mesh::read::read_share(&src, rank, size))?;
-        let m = setup::select_scalar(loaded.mesh, &spec, &src.describe())?;
-        let surf = if rank == 0 {
-            setup::file_surfaces(a, loaded.surface)?
-        } else {
-            mesh::Surface::default()
-        };
-        Ok((m, surf))
-    })();
-    let (local, surface) = phase(comm, read)?;
-    let mut tets_in = [local.tets.len() as u64];
-    comm.allreduce_u64(&mut tets_in, comm::ReduceOp::Sum)?;
-    let data_range = setup::global_range(comm, &local)?;
-
-    // Partition.
-    let t0 = Instant::now();
-    let parted = partition::partition(
-        comm,
-        local,
-        surface,
-        &partition::PartitionOptions::default(),
-    );
-    let parted = phase(comm, parted)?;
-    let partition_s = t0.elapsed().as_secs_f64();
-
-    // The scene.
-    let scene = (|| -> Result<_> {
-        let range = setup::scalar_range(a, data_range)?;
-        let tf = setup::transfer_function(a, range)?;
-        let piece = setup::piece(&parted.mesh);
-        let opaque = setup::opaque(&parted.surface, &piece, &a.isosurface, &tf);
-        Ok((piece, opaque, tf))
-    })();
-    let (piece, opaque, tf) = phase(comm, scene)?;
-    let bounds = setup::global_bounds(comm, &[parted.mesh.bounds(), parted.surface.bounds()])?;
-    let unit_distance = match a.unit_distance {
-        Some(u) => u,
-        None => renderer::transfer::default_unit_distance(
-            bounds.diagonal(),
-            parted.mesh.source_cells.max(1),
-        ),
-    };
-    let scene = renderer::Scene {
-        piece,
-        opaque,
-        tf,
-        unit_distance: unit_distance as f32,
-        volume: a.volume == OnOff::On,
-        generation: 1,
-    };
-    let backend = crate::backends::create(&a.backend).and_then(|b| {
-        scene.validate()?;
-        if !(unit_distance > 0.0 && unit_distance.is_finite()) {
-            bail!("--unit-distance must be positive, got {unit_distance}");
-        }
-        Ok(b)
-    });
-    let mut backend = phase(comm, backend)?;
-    let base_camera = phase(
-        comm,
-        setup::camera(a, &bounds, wall.viewport.w as f64 / wall.viewport.h as f64),
-    )?;
-
-    let tiles: Vec<TileSpec> = wall
-        .tiles
-        .iter()
-        .map(|t| TileSpec {
-            id: t.id,
-            rect: t.viewport,
-            display_rank: t.display_rank,
-        })
-        .collect();
-    let tile_rects: Vec<Rect> = tiles.iter().map(|t| t.rect).collect();
-    let bg = [
-        background[0] as f32,
-        background[1] as f32,
-        background[2] as f32,
-        1.0,
-    ];
+    let mut session = Session::prepare(comm, mesh_arg, a, wall)?;
+    let base_camera = session.base_camera();
     let mut frames = Vec::with_capacity(a.frames);
     let mut last: Vec<compositor::TileOutput> = Vec::new();
     for f in 0..a.frames {
         let frame_t = Instant::now();
         let mut cam = base_camera;
         cam.azimuth(360.0 * f as f64 / a.frames as f64);
-        let mut view = renderer::FrameView::new(
-            cam,
-            wall.viewport.w as u32,
-            wall.viewport.h as u32,
-            tile_rects.clone(),
-        );
-        view.near_far = Some(cam.clipping_range(&bounds));
-        let rt = Instant::now();
-        let rendered = backend
-            .render(&scene, &view)
-            .map_err(anyhow::Error::from)
-            .and_then(|(imgs, _timings)| {
-                imgs.iter()
-                    .enumerate()
-                    .filter_map(|(i, t)| contribution(i, t, !plan.over).transpose())
-                    .collect::<Result<Vec<_>>>()
-            });
-        let mine = phase(comm, rendered)?;
-        let render_s = rt.elapsed().as_secs_f64();
-        let order = if cam.parallel {
-            parted.tree.view_order_parallel(cam.direction())
-        } else {
-            parted.tree.view_order(cam.position)
-        };
-        let opts = compositor::Options {
-            mode: if plan.over {
-                compositor::Mode::Over { order }
-            } else {
-                compositor::Mode::Z
-            },
-            strategy: plan.strategy,
-            single: plan.single,
-            radix_k: a.radix_k,
-            background: bg,
-            compress: false,
-            format: ColorFormat::Rgba32F,
-            interlace: true,
-        };
-        let ct = Instant::now();
-        let (outs, cstats) = phase(comm, compositor::composite(comm, &tiles, mine, &opts))?;
-        let composite_s = ct.elapsed().as_secs_f64();
+        let (outs, t) = session.frame(&cam)?;
         let frame_s = frame_t.elapsed().as_secs_f64();
-        let mut maxes = [render_s, composite_s, frame_s];
+        let mut maxes = [t.render_s, t.composite_s, frame_s];
         comm.allreduce_f64(&mut maxes, comm::ReduceOp::Max)?;
-        let mut bytes = [cstats.bytes_sent];
+        let mut bytes = [t.bytes_sent];
         comm.allreduce_u64(&mut bytes, comm::ReduceOp::Sum)?;
         let mine_stats = RankStats {
             rank,
-            render_s,
-            composite_s,
-            bytes_sent: cstats.bytes_sent,
+            render_s: t.render_s,
+            composite_s: t.composite_s,
+            bytes_sent: t.bytes_sent,
         };
         let per_rank = gather_rank_stats(comm, mine_stats)?;
         frames.push(FrameStats {
@@ -363,6 +452,13 @@ pub fn run_pipeline(
         });
         last = outs;
     }
+    let wall = session.wall().clone();
+    let (tets_in, tets_partitioned, partition_s) = (
+        session.tets_in,
+        session.tets_partitioned,
+        session.partition_s,
+    );
+    let backend_name = session.backend.name().to_string();
 
     let mut stitched = None;
     if a.out.is_some() || collect_wall {
@@ -374,13 +470,13 @@ pub fn run_pipeline(
     let stats = Stats {
         schema: "tessera.stats/1",
         ranks: size,
-        tets_in: tets_in[0],
-        tets_partitioned: parted.stats.tets_total,
+        tets_in,
+        tets_partitioned,
         partition_s,
         median_frame_s,
-        tets_per_s: tets_in[0] as f64 / median_frame_s,
+        tets_per_s: tets_in as f64 / median_frame_s,
         frames,
-        backend: backend.name().to_string(),
+        backend: backend_name,
     };
     if let Some(p) = &a.stats {
         let w = if rank == 0 {

@@ -195,49 +195,27 @@ pub fn file_surfaces(a: &RenderArgs, own: Surface) -> Result<Surface> {
 }
 
 /// The renderer's piece: f32 points and the scalar.
-pub fn piece(m: &TetMesh) -> Piece {
-    let scalars = m
-        .point_array(SCALAR)
-        .map(|a| a.values.iter().map(|&v| v as f32).collect())
-        .unwrap_or_else(|| vec![0.0; m.points.len()]);
-    Piece {
-        points: m.points.iter().map(|p| p.as_vec3().to_array()).collect(),
-        scalars,
-        tets: m.tets.clone(),
-    }
+pub fn piece(m: &TetMesh) -> Result<Piece> {
+    let empty = Vec::new();
+    let scalars = m.point_array(SCALAR).map(|a| &a.values).unwrap_or(&empty);
+    Ok(Piece::from_mesh(m, scalars)?)
 }
 
-/// The opaque pass: this rank's clipped file surfaces and its isosurfaces.
+/// The opaque pass: this rank's clipped file surfaces (already coloured) and its isosurfaces
+/// (coloured by the colour map at their value).
 pub fn opaque(
     surface: &Surface,
     piece: &Piece,
     isovalues: &[f64],
     tf: &TransferFunction,
-) -> OpaqueMesh {
-    let mut o = OpaqueMesh {
-        points: surface
-            .points
-            .iter()
-            .map(|p| p.as_vec3().to_array())
-            .collect(),
-        colors: surface
-            .colors
-            .clone()
-            .unwrap_or_else(|| vec![[1.0; 3]; surface.points.len()]),
-        triangles: surface.triangles.clone(),
-        lines: surface.lines.clone(),
-    };
+) -> Result<OpaqueMesh> {
+    let mut o = OpaqueMesh::from_surface(surface, tf, [1.0; 3])?;
     for &v in isovalues {
-        let iso = renderer::isosurface::piece_isosurface_colored(piece, v, tf);
-        let base = o.points.len() as u32;
-        o.points.extend(iso.points);
-        o.colors.extend(iso.colors);
-        o.triangles
-            .extend(iso.triangles.iter().map(|t| t.map(|i| i + base)));
-        o.lines
-            .extend(iso.lines.iter().map(|l| l.map(|i| i + base)));
+        o.append(&renderer::isosurface::piece_isosurface_colored(
+            piece, v, tf,
+        ));
     }
-    o
+    Ok(o)
 }
 
 /// The camera: `--camera FILE`, or ParaView's reset camera on `bounds` followed by azimuth,
