@@ -2,6 +2,7 @@
 //! header, and the values of one variable (or one record of a record variable). Every count
 //! and offset is checked against the file's length before anything is allocated.
 
+use std::collections::HashMap;
 use std::path::Path;
 
 use crate::xml::numeric::{self, Scalar};
@@ -90,10 +91,13 @@ pub struct Var {
 impl Var {
     /// The text of attribute `name`, if it is a text attribute.
     pub fn text_attr(&self, name: &str) -> Option<&str> {
-        self.attrs.iter().find(|a| a.name == name).and_then(|a| match &a.value {
-            AttrValue::Text(t) => Some(t.as_str()),
-            AttrValue::Numbers(_) => None,
-        })
+        self.attrs
+            .iter()
+            .find(|a| a.name == name)
+            .and_then(|a| match &a.value {
+                AttrValue::Text(t) => Some(t.as_str()),
+                AttrValue::Numbers(_) => None,
+            })
     }
 }
 
@@ -108,6 +112,8 @@ pub struct NcFile<'a> {
     pub numrecs: u64,
     /// Bytes per record over all record variables.
     recsize: u64,
+    /// Variable index by name.
+    index: HashMap<String, usize>,
 }
 
 struct Cursor<'a> {
@@ -173,7 +179,11 @@ impl<'a> Cursor<'a> {
         if t == 0 {
             let n = self.u32(what)?;
             if n != 0 {
-                return Err(MeshError::new(self.path, Location::Byte(at as u64), format!("bad empty {what}")));
+                return Err(MeshError::new(
+                    self.path,
+                    Location::Byte(at as u64),
+                    format!("bad empty {what}"),
+                ));
             }
             return Ok(0);
         }
@@ -192,8 +202,13 @@ impl<'a> Cursor<'a> {
         for _ in 0..n {
             let name = self.name("attribute name")?;
             let at = self.pos;
-            let ty = NcType::from_code(self.u32("attribute type")?)
-                .ok_or_else(|| MeshError::new(self.path, Location::Byte(at as u64), format!("attribute {name}: unknown type")))?;
+            let ty = NcType::from_code(self.u32("attribute type")?).ok_or_else(|| {
+                MeshError::new(
+                    self.path,
+                    Location::Byte(at as u64),
+                    format!("attribute {name}: unknown type"),
+                )
+            })?;
             let count = self.u32("attribute length")? as u64;
             let bytes = count
                 .checked_mul(ty.size())
@@ -228,15 +243,29 @@ impl<'a> NcFile<'a> {
     /// Parses the header of `data` (the whole file).
     pub fn parse(data: &'a [u8], path: &'a Path) -> Result<NcFile<'a>, MeshError> {
         if data.starts_with(b"\x89HDF") {
-            return Err(MeshError::new(path, Location::Byte(0), unsupported("netCDF-4/HDF5")));
+            return Err(MeshError::new(
+                path,
+                Location::Byte(0),
+                unsupported("netCDF-4/HDF5"),
+            ));
         }
         if data.starts_with(b"CDF\x05") {
-            return Err(MeshError::new(path, Location::Byte(0), unsupported("CDF-5 (64-bit data)")));
+            return Err(MeshError::new(
+                path,
+                Location::Byte(0),
+                unsupported("CDF-5 (64-bit data)"),
+            ));
         }
         let offset64 = match data.get(..4) {
             Some(b"CDF\x01") => false,
             Some(b"CDF\x02") => true,
-            _ => return Err(MeshError::new(path, Location::Byte(0), "not a netCDF file (no CDF magic)")),
+            _ => {
+                return Err(MeshError::new(
+                    path,
+                    Location::Byte(0),
+                    "not a netCDF file (no CDF magic)",
+                ))
+            }
         };
         let mut c = Cursor { data, pos: 4, path };
         let numrecs_raw = c.u32("number of records")?;
@@ -262,32 +291,77 @@ impl<'a> NcFile<'a> {
                 let at = c.pos;
                 let id = c.u32("dimension id")? as usize;
                 if id >= dims.len() {
-                    return Err(MeshError::new(path, Location::Byte(at as u64), format!("variable {name}: dimension id {id} out of range")));
+                    return Err(MeshError::new(
+                        path,
+                        Location::Byte(at as u64),
+                        format!("variable {name}: dimension id {id} out of range"),
+                    ));
                 }
                 vdims.push(id);
             }
             let vattrs = c.attrs()?;
             let at = c.pos;
-            let ty = NcType::from_code(c.u32("variable type")?)
-                .ok_or_else(|| MeshError::new(path, Location::Byte(at as u64), format!("variable {name}: unknown type")))?;
+            let ty = NcType::from_code(c.u32("variable type")?).ok_or_else(|| {
+                MeshError::new(
+                    path,
+                    Location::Byte(at as u64),
+                    format!("variable {name}: unknown type"),
+                )
+            })?;
             let _vsize = c.u32("variable size")?;
-            let begin = if offset64 { c.u64("variable offset")? } else { c.u32("variable offset")? as u64 };
+            let begin = if offset64 {
+                c.u64("variable offset")?
+            } else {
+                c.u32("variable offset")? as u64
+            };
             let is_record = vdims.first().is_some_and(|&d| dims[d].len == 0);
             if vdims.iter().skip(1).any(|&d| dims[d].len == 0) {
-                return Err(c.err(format!("variable {name}: the unlimited dimension must come first")));
+                return Err(c.err(format!(
+                    "variable {name}: the unlimited dimension must come first"
+                )));
             }
             let mut count: u64 = 1;
             for &d in vdims.iter().skip(usize::from(is_record)) {
-                count = count.checked_mul(dims[d].len).ok_or_else(|| c.err(format!("variable {name}: size overflows")))?;
+                count = count
+                    .checked_mul(dims[d].len)
+                    .ok_or_else(|| c.err(format!("variable {name}: size overflows")))?;
             }
-            vars.push(Var { name, dims: vdims, attrs: vattrs, ty, begin, is_record, count });
+            vars.push(Var {
+                name,
+                dims: vdims,
+                attrs: vattrs,
+                ty,
+                begin,
+                is_record,
+                count,
+            });
         }
-        let per_record: Vec<u64> = vars.iter().filter(|v| v.is_record).map(|v| v.count.saturating_mul(v.ty.size())).collect();
+        let per_record: Vec<u64> = vars
+            .iter()
+            .filter(|v| v.is_record)
+            .map(|v| v.count.saturating_mul(v.ty.size()))
+            .collect();
         let recsize = match per_record.as_slice() {
             [one] => *one,
-            all => all.iter().fold(0u64, |s, &b| s.saturating_add(b.saturating_add(3) / 4 * 4)),
+            all => all
+                .iter()
+                .fold(0u64, |s, &b| s.saturating_add(b.saturating_add(3) / 4 * 4)),
         };
-        let mut f = NcFile { data, path, dims, attrs, vars, numrecs: 0, recsize };
+        let index = vars
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (v.name.clone(), i))
+            .collect();
+        let mut f = NcFile {
+            data,
+            path,
+            dims,
+            attrs,
+            vars,
+            numrecs: 0,
+            recsize,
+            index,
+        };
         f.numrecs = if numrecs_raw == STREAMING {
             let first = f.vars.iter().filter(|v| v.is_record).map(|v| v.begin).min();
             match (first, recsize) {
@@ -304,14 +378,22 @@ impl<'a> NcFile<'a> {
     }
 
     fn var_err(&self, v: &Var, msg: impl Into<String>) -> MeshError {
-        MeshError::new(self.path, Location::Element(format!("variable {}", v.name)), msg)
+        MeshError::new(
+            self.path,
+            Location::Element(format!("variable {}", v.name)),
+            msg,
+        )
     }
 
     /// Checks that all of a variable's data lies inside the file.
     fn check_extent(&self, v: &Var) -> Result<(), MeshError> {
         let bytes = v.count.checked_mul(v.ty.size());
         let end = if v.is_record && self.numrecs > 0 {
-            bytes.and_then(|b| self.recsize.checked_mul(self.numrecs - 1).and_then(|r| r.checked_add(b)))
+            bytes.and_then(|b| {
+                self.recsize
+                    .checked_mul(self.numrecs - 1)
+                    .and_then(|r| r.checked_add(b))
+            })
         } else if v.is_record {
             Some(0)
         } else {
@@ -322,7 +404,11 @@ impl<'a> NcFile<'a> {
             Some(e) if e <= self.data.len() as u64 => Ok(()),
             _ => Err(self.var_err(
                 v,
-                format!("data at byte {} runs past the end of the file ({} bytes)", v.begin, self.data.len()),
+                format!(
+                    "data at byte {} runs past the end of the file ({} bytes)",
+                    v.begin,
+                    self.data.len()
+                ),
             )),
         }
     }
@@ -334,14 +420,25 @@ impl<'a> NcFile<'a> {
 
     /// The variable `name`.
     pub fn var(&self, name: &str) -> Option<&Var> {
-        self.vars.iter().find(|v| v.name == name)
+        self.index.get(name).map(|&i| &self.vars[i])
+    }
+
+    /// The file's length in bytes.
+    pub fn file_len(&self) -> usize {
+        self.data.len()
     }
 
     /// The lengths of a variable's dimensions (the record dimension as `numrecs`).
     pub fn shape(&self, v: &Var) -> Vec<u64> {
         v.dims
             .iter()
-            .map(|&d| if self.dims[d].len == 0 { self.numrecs } else { self.dims[d].len })
+            .map(|&d| {
+                if self.dims[d].len == 0 {
+                    self.numrecs
+                } else {
+                    self.dims[d].len
+                }
+            })
             .collect()
     }
 
@@ -349,7 +446,13 @@ impl<'a> NcFile<'a> {
     pub fn bytes(&self, v: &Var, record: u64) -> Result<&'a [u8], MeshError> {
         let start = if v.is_record {
             if record >= self.numrecs {
-                return Err(self.var_err(v, format!("record {record} out of range (the file has {})", self.numrecs)));
+                return Err(self.var_err(
+                    v,
+                    format!(
+                        "record {record} out of range (the file has {})",
+                        self.numrecs
+                    ),
+                ));
             }
             v.begin + record * self.recsize
         } else {
@@ -358,7 +461,9 @@ impl<'a> NcFile<'a> {
         // check_extent bounded these sums by the file length.
         let len = v.count * v.ty.size();
         let (s, e) = (start as usize, (start + len) as usize);
-        self.data.get(s..e).ok_or_else(|| self.var_err(v, "data outside the file"))
+        self.data
+            .get(s..e)
+            .ok_or_else(|| self.var_err(v, "data outside the file"))
     }
 
     /// The values of a variable (one record of a record variable) as `f64`.

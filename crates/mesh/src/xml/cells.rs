@@ -1,30 +1,15 @@
 //! Unstructured cells as a reader finds them (VTK cell types and node order), before
 //! tetrahedralization, and the one conversion from them to a [`TetMesh`].
 
+use std::path::Path;
+
 use geom::DVec3;
 
-use crate::{DataArray, TetMesh};
+use crate::{DataArray, Location, MeshError, TetMesh};
 
-/// VTK cell type codes this crate reads.
-pub mod vtk_type {
-    pub const VERTEX: u8 = 1;
-    pub const POLY_VERTEX: u8 = 2;
-    pub const LINE: u8 = 3;
-    pub const POLY_LINE: u8 = 4;
-    pub const TRIANGLE: u8 = 5;
-    pub const TRIANGLE_STRIP: u8 = 6;
-    pub const POLYGON: u8 = 7;
-    pub const PIXEL: u8 = 8;
-    pub const QUAD: u8 = 9;
-    pub const TETRA: u8 = 10;
-    pub const VOXEL: u8 = 11;
-    pub const HEXAHEDRON: u8 = 12;
-    pub const WEDGE: u8 = 13;
-    pub const PYRAMID: u8 = 14;
-}
-
-/// Unstructured 3-D cells: VTK's linear tetra, hexahedron, wedge and pyramid, in VTK's node
-/// order, with point arrays (one tuple per point) and cell arrays (one tuple per cell).
+/// Unstructured cells of VTK's linear types (codes 1 to 14, [`crate::tetra`]'s constants) in
+/// VTK's node order, with point arrays (one tuple per point) and cell arrays (one tuple per
+/// cell).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Cells {
     pub points: Vec<DVec3>,
@@ -57,4 +42,56 @@ impl Cells {
         self.connectivity.extend_from_slice(nodes);
         self.offsets.push(self.connectivity.len());
     }
+}
+
+impl Cells {
+    /// Appends `other`'s cells and points (indices shifted); both must carry arrays of the
+    /// same names and component counts.
+    pub fn append(&mut self, other: Cells) -> Result<(), String> {
+        if self.points.is_empty() && self.types.is_empty() {
+            *self = other;
+            return Ok(());
+        }
+        merge_arrays(&mut self.point_arrays, other.point_arrays, "point")?;
+        merge_arrays(&mut self.cell_arrays, other.cell_arrays, "cell")?;
+        if self.points.len() + other.points.len() > u32::MAX as usize {
+            return Err("more than 2^32 points".into());
+        }
+        let shift = self.points.len() as u32;
+        let base = self.connectivity.len();
+        self.points.extend(other.points);
+        self.connectivity
+            .extend(other.connectivity.iter().map(|&i| i + shift));
+        self.offsets.extend(other.offsets.iter().map(|&o| o + base));
+        self.types.extend(other.types);
+        Ok(())
+    }
+}
+
+fn merge_arrays(into: &mut [DataArray], from: Vec<DataArray>, kind: &str) -> Result<(), String> {
+    let same = into.len() == from.len()
+        && into
+            .iter()
+            .zip(&from)
+            .all(|(a, b)| a.name == b.name && a.components == b.components);
+    if !same {
+        let names = |v: &[DataArray]| v.iter().map(|a| a.name.clone()).collect::<Vec<_>>();
+        return Err(format!(
+            "pieces carry different {kind} arrays: {:?} and {:?}",
+            names(into),
+            names(&from)
+        ));
+    }
+    for (a, b) in into.iter_mut().zip(from) {
+        a.values.extend(b.values);
+    }
+    Ok(())
+}
+
+/// Tetrahedralizes cells read from `path` (3-D cells become tets; 2-D and 1-D cells, which
+/// [`crate::tetra::tetrahedralize`] turns into a surface, are not part of the mesh).
+pub fn tetrahedralize(path: &Path, cells: Cells) -> Result<TetMesh, MeshError> {
+    crate::tetra::tetrahedralize(cells.into())
+        .map(|t| t.mesh)
+        .map_err(|e| MeshError::new(path, Location::None, e.to_string()))
 }

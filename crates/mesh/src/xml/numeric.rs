@@ -147,7 +147,10 @@ mod tests {
 
     #[test]
     fn converts_both_byte_orders() {
-        let v: Vec<u8> = [1.5f32, -2.0].iter().flat_map(|x| x.to_be_bytes()).collect();
+        let v: Vec<u8> = [1.5f32, -2.0]
+            .iter()
+            .flat_map(|x| x.to_be_bytes())
+            .collect();
         assert_eq!(to_f64(&v, Scalar::F32, true), vec![1.5, -2.0]);
         let w: Vec<u8> = [7u16, 65535].iter().flat_map(|x| x.to_le_bytes()).collect();
         assert_eq!(to_i64(&w, Scalar::U16, false), vec![7, 65535]);

@@ -1,1 +1,0 @@
-//! exodus (to be written).

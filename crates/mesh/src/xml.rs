@@ -1,1 +1,0 @@
-//! xml (to be written).
