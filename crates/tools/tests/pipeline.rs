@@ -1,5 +1,6 @@
 //! End-to-end pipeline tests under mpirun: the image from P ranks equals the one-rank image
-//! (max 2/255, mean < 0.2/255) for every strategy, mode and wall, one launch per P; and the
+//! (max 2/255, mean < 0.2/255) for every strategy, mode and wall, and the default backend
+//! matches the CPU reference at 128x128 (max 8/255, PSNR >= 40 dB), one launch per P; and the
 //! `tessera` binary's user-facing errors.
 
 use std::path::PathBuf;
@@ -35,6 +36,11 @@ fn check(np: usize, args: &[&str]) {
         .and_then(|n| n.parse().ok())
         .unwrap_or(0);
     assert!(passed >= 30, "too few cases ran: {line}");
+}
+
+#[test]
+fn synthetic_p1_against_reference() {
+    check(1, &[]);
 }
 
 #[test]

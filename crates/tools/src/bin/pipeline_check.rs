@@ -8,10 +8,26 @@ use clap::Parser;
 use comm::Communicator;
 use tools::cli::{Cli, Cmd};
 
-/// A case: extra render arguments and whether it uses the 2x2 wall.
+/// A case: its name and render arguments.
 struct Case {
     name: String,
     args: Vec<String>,
+}
+
+/// How close a case must come to its group's reference image.
+#[derive(Clone, Copy)]
+enum Tol {
+    /// P ranks against one: max 2/255, mean under 0.2/255.
+    SameImage,
+    /// A fast backend against the CPU reference integrator: max 8/255, PSNR at least 40 dB.
+    Accuracy,
+}
+
+/// Cases that share one reference image, rendered on rank 0 alone with `reference` arguments.
+struct Group {
+    cases: Vec<Case>,
+    reference: Vec<String>,
+    tol: Tol,
 }
 
 const WALL_2X2: &str =
@@ -49,7 +65,7 @@ fn opts() -> Opts {
     o
 }
 
-fn cases(o: &Opts) -> Vec<(String, Vec<Case>)> {
+fn cases(o: &Opts) -> Vec<Group> {
     let (mesh, full) = (o.mesh.as_str(), o.full);
     let iso = o.iso.as_str();
     let looks: [(&str, &[&str]); 3] = [
@@ -92,8 +108,47 @@ fn cases(o: &Opts) -> Vec<(String, Vec<Case>)> {
                     });
                 }
             }
-            groups.push((format!("{wname} {lname}"), v));
+            // The reference: the wall's whole viewport as one tile (mullions cut out later).
+            let reference = v[0]
+                .args
+                .iter()
+                .map(|a| match a.as_str() {
+                    "--wall" => "--size".to_string(),
+                    "@2x2" => WALL_2X2_SIZE.to_string(),
+                    _ => a.clone(),
+                })
+                .collect();
+            groups.push(Group {
+                cases: v,
+                reference,
+                tol: Tol::SameImage,
+            });
         }
+    }
+    // End to end against the CPU reference at 128x128 (the renderer's accuracy goal).
+    for (lname, largs) in [("smooth", &[][..]), ("iso", &["--isosurface", iso][..])] {
+        let mut args: Vec<String> = [
+            mesh,
+            "--azimuth",
+            "30",
+            "--elevation",
+            "20",
+            "--size",
+            "128x128",
+        ]
+        .iter()
+        .chain(largs)
+        .map(|s| s.to_string())
+        .collect();
+        args.extend(o.extra.iter().cloned());
+        let mut reference = args.clone();
+        reference.extend(["--backend", "reference"].map(String::from));
+        let name = format!("128x128 {lname} vs reference");
+        groups.push(Group {
+            cases: vec![Case { name, args }],
+            reference,
+            tol: Tol::Accuracy,
+        });
     }
     groups
 }
@@ -113,16 +168,24 @@ fn parse(args: &[String], wall_file: &std::path::Path) -> Result<(String, tools:
     }
 }
 
-/// (max, mean) absolute channel difference in 1/255 units.
-fn diff(a: &[u8], b: &[u8]) -> (u8, f64) {
+/// (max, mean, PSNR in dB) of the channel differences, in 1/255 units.
+fn diff(a: &[u8], b: &[u8]) -> (u8, f64, f64) {
     let mut max = 0u8;
-    let mut sum = 0u64;
+    let (mut sum, mut sq) = (0u64, 0u64);
     for (x, y) in a.iter().zip(b) {
         let d = x.abs_diff(*y);
         max = max.max(d);
         sum += d as u64;
+        sq += (d as u64) * (d as u64);
     }
-    (max, sum as f64 / a.len().max(1) as f64)
+    let n = a.len().max(1) as f64;
+    let mse = sq as f64 / n;
+    let psnr = if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (255.0f64 * 255.0 / mse).log10()
+    };
+    (max, sum as f64 / n, psnr)
 }
 
 /// Black out what no tile of `wall` covers (the mullion strips) in an RGBA8 wall image.
@@ -175,7 +238,8 @@ fn run(world: &comm::mpi_comm::MpiComm) -> Result<u64> {
     std::fs::write(&wall_file, WALL_2X2)?;
     let (mut passed, mut failed) = (0usize, Vec::new());
     let wall = wall_config::parse(WALL_2X2, &wall_file)?;
-    for (group, cases) in cases(&o) {
+    for group in cases(&o) {
+        let cases = &group.cases;
         let on_wall = cases[0].args.iter().any(|a| a == "@2x2");
         if on_wall && comm.size() < wall.tiles.len() {
             continue; // a rank displays at most one tile
@@ -185,16 +249,8 @@ fn run(world: &comm::mpi_comm::MpiComm) -> Result<u64> {
         let solo = comm.split((comm.rank() == 0).then_some(0), 0)?;
         let reference = match &solo {
             Some(c) => {
-                let args: Vec<String> = cases[0]
-                    .args
-                    .iter()
-                    .map(|a| match a.as_str() {
-                        "--wall" => "--size".to_string(),
-                        "@2x2" => WALL_2X2_SIZE.to_string(),
-                        _ => a.clone(),
-                    })
-                    .collect();
-                let (m, a) = parse(&args, &wall_file)?;
+                let args = &group.reference;
+                let (m, a) = parse(args, &wall_file)?;
                 let mut r = tools::render::run_pipeline(c.as_ref(), &m, &a, None, true)?.wall;
                 if let (true, Some((_, _, img))) = (on_wall, r.as_mut()) {
                     cut_mullions(&wall, img);
@@ -203,12 +259,16 @@ fn run(world: &comm::mpi_comm::MpiComm) -> Result<u64> {
             }
             None => None,
         };
-        for case in &cases {
+        for case in cases {
             let (m, a) = parse(&case.args, &wall_file)?;
             let out = tools::render::run_pipeline(comm, &m, &a, None, true)?;
             if let (Some((w, h, img)), Some((_, _, r))) = (&out.wall, &reference) {
-                let (max, mean) = diff(img, r);
-                if max <= 2 && mean < 0.2 {
+                let (max, mean, psnr) = diff(img, r);
+                let ok = match group.tol {
+                    Tol::SameImage => max <= 2 && mean < 0.2,
+                    Tol::Accuracy => max <= 8 && psnr >= 40.0,
+                };
+                if ok {
                     passed += 1;
                 } else {
                     let slug: String = case
@@ -241,11 +301,13 @@ fn run(world: &comm::mpi_comm::MpiComm) -> Result<u64> {
                         *h,
                         r.clone(),
                     )?;
-                    failed.push(format!("{}: max {max}/255, mean {mean:.3}/255", case.name));
+                    failed.push(format!(
+                        "{}: max {max}/255, mean {mean:.3}/255, PSNR {psnr:.1} dB",
+                        case.name
+                    ));
                 }
             }
         }
-        let _ = group;
     }
     if comm.rank() == 0 {
         for f in &failed {

@@ -1,0 +1,240 @@
+//! `tessera display` and `tessera view`: render and composite frame after frame, show each tile
+//! in its window with swap lock, and let the controller tile's user (or `--script`) move the
+//! camera.
+//!
+//! Per frame: the controller rank polls its window and script and broadcasts the camera and
+//! flags; every rank reduces a "stop" flag (a closed window or a quit anywhere ends the job on
+//! every rank with status 0); all ranks render and composite; display ranks upload their tile;
+//! a barrier (the swap lock); display ranks present.
+
+use crate::cli::{InteractiveArgs, RenderArgs};
+use crate::job::phase;
+use crate::render::Session;
+use anyhow::{bail, Result};
+use comm::{Communicator, ReduceOp};
+use display::{Action, Controller, InputEvent, Script, ScriptPlayer, Window, WindowPlacement};
+use geom::camera::Camera;
+use std::time::Instant;
+use wall_config::Wall;
+
+/// `tessera display MESH …` (`single_window`: `tessera view`, one window of `--size`).
+pub fn run_display(
+    mesh: &str,
+    a: &RenderArgs,
+    i: &InteractiveArgs,
+    single_window: bool,
+) -> Result<()> {
+    if single_window && a.wall.is_some() {
+        bail!("`tessera view` shows one window of --size; use `tessera display` for --wall");
+    }
+    if i.panel || i.panel_addr.is_some() {
+        bail!("--panel is not available in this build of `tessera display`");
+    }
+    let comm = crate::job::start_mpi()?;
+    run_on(&comm, mesh, a, i)
+}
+
+/// The camera and flags the controller sends to every rank each frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct FrameState {
+    camera: Camera,
+    lod: bool,
+    status: bool,
+    preset: u8,
+    quit: bool,
+}
+
+const STATE_F64S: usize = 16;
+
+impl FrameState {
+    fn encode(&self) -> Vec<u8> {
+        let c = &self.camera;
+        let v: [f64; STATE_F64S] = [
+            c.position.x,
+            c.position.y,
+            c.position.z,
+            c.focal_point.x,
+            c.focal_point.y,
+            c.focal_point.z,
+            c.view_up.x,
+            c.view_up.y,
+            c.view_up.z,
+            c.view_angle,
+            f64::from(u8::from(c.parallel)),
+            c.parallel_scale,
+            f64::from(u8::from(self.lod)),
+            f64::from(u8::from(self.status)),
+            f64::from(self.preset),
+            f64::from(u8::from(self.quit)),
+        ];
+        v.iter().flat_map(|x| x.to_le_bytes()).collect()
+    }
+
+    fn decode(bytes: &[u8]) -> Result<FrameState> {
+        if bytes.len() != STATE_F64S * 8 {
+            bail!("frame state of {} bytes, expected {}", bytes.len(), STATE_F64S * 8);
+        }
+        let v: Vec<f64> = bytes
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+            .collect();
+        let d = |i: usize| geom::DVec3::new(v[i], v[i + 1], v[i + 2]);
+        let camera = Camera {
+            position: d(0),
+            focal_point: d(3),
+            view_up: d(6),
+            view_angle: v[9],
+            parallel: v[10] != 0.0,
+            parallel_scale: v[11],
+        };
+        Ok(FrameState {
+            camera,
+            lod: v[12] != 0.0,
+            status: v[13] != 0.0,
+            preset: v[14].clamp(0.0, 9.0) as u8,
+            quit: v[15] != 0.0,
+        })
+    }
+}
+
+/// Where this rank's window goes.
+fn placement(wall: &Wall, rank: usize) -> Option<WindowPlacement> {
+    let t = wall.tile_of_rank(rank)?;
+    let size = (t.viewport.w.max(1) as u32, t.viewport.h.max(1) as u32);
+    Some(match (t.fullscreen, t.window) {
+        (true, _) => WindowPlacement {
+            fullscreen_monitor: Some(t.monitor.unwrap_or(0)),
+            pos: None,
+            size,
+        },
+        (false, Some(r)) => WindowPlacement {
+            fullscreen_monitor: None,
+            pos: Some((r.x as i32, r.y as i32)),
+            size: (r.w.max(1) as u32, r.h.max(1) as u32),
+        },
+        (false, None) => WindowPlacement {
+            fullscreen_monitor: None,
+            pos: None,
+            size,
+        },
+    })
+}
+
+/// The interactive loop on `comm` (every rank calls it with the same arguments).
+pub fn run_on(comm: &dyn Communicator, mesh: &str, a: &RenderArgs, i: &InteractiveArgs) -> Result<()> {
+    let rank = comm.rank();
+    let mut session = Session::prepare(comm, mesh, a, None)?;
+    let wall = session.wall().clone();
+    let controller_rank = wall.controller().display_rank;
+    let is_controller = rank == controller_rank;
+    let tile = wall.tile_of_rank(rank).map(|t| t.id);
+
+    // The controller's script, then this rank's window: failures anywhere fail everyone.
+    let script = match (&i.script, is_controller) {
+        (Some(p), true) => Script::load(p).map(|s| Some(ScriptPlayer::new(s))),
+        _ => Ok(None),
+    };
+    let mut script = phase(comm, script)?;
+    let opened = match placement(&wall, rank) {
+        Some(p) => Window::open(&format!("tessera — tile {}", tile.unwrap_or(0)), p).map(Some),
+        None => Ok(None),
+    };
+    let mut window = phase(comm, opened)?;
+
+    let mut ctl = Controller::new(session.base_camera(), wall.viewport.h.max(1) as u32);
+    let start = Instant::now();
+    let mut frame = 0u64;
+    let mut last_frame = Instant::now();
+    let mut status_at = 0.0f64;
+    loop {
+        let t = start.elapsed().as_secs_f64();
+        // Input: the controller applies its window's events and the script's.
+        let mut stop_here = false;
+        let mut events: Vec<InputEvent> = window.as_mut().map(Window::poll_events).unwrap_or_default();
+        if is_controller {
+            if let Some(s) = script.as_mut() {
+                events.extend(s.due(t));
+            }
+            for ev in &events {
+                if ctl.apply(ev, t) == Action::Quit {
+                    stop_here = true;
+                }
+            }
+        } else if events.contains(&InputEvent::Close) {
+            stop_here = true;
+        }
+        let mut bytes = FrameState {
+            camera: ctl.camera,
+            lod: ctl.lod,
+            status: ctl.status,
+            preset: ctl.preset,
+            quit: stop_here,
+        }
+        .encode();
+        comm.broadcast(controller_rank, &mut bytes)?;
+        let state = FrameState::decode(&bytes)?;
+        let mut stop = [u64::from(stop_here || state.quit)];
+        comm.allreduce_u64(&mut stop, ReduceOp::Max)?;
+        if stop[0] != 0 {
+            break;
+        }
+
+        let (outs, times) = session.frame(&state.camera)?;
+        let shown = match (window.as_mut(), tile) {
+            (Some(w), Some(id)) => match outs.iter().find(|o| o.id == id) {
+                Some(o) => {
+                    let r = o.image.rect;
+                    let px = crate::output::to_rgba8(&o.image.to_rgba_f32());
+                    w.prepare_frame(&px, r.w.max(0) as u32, r.h.max(0) as u32)
+                }
+                None => Ok(()),
+            },
+            _ => Ok(()),
+        };
+        phase(comm, shown)?;
+        comm.barrier()?; // swap lock: every tile presents the same frame
+        let presented = window.as_mut().map_or(Ok(()), Window::present);
+        phase(comm, presented)?;
+
+        frame += 1;
+        let dt = last_frame.elapsed().as_secs_f64();
+        last_frame = Instant::now();
+        if is_controller && state.status && t - status_at >= 1.0 {
+            status_at = t;
+            let tets_s = session.tets_partitioned as f64 / times.render_s.max(1e-9);
+            eprintln!(
+                "frame {frame}  {:.1} ms  {:.1} fps  {:.3e} tets/s  lod {}",
+                dt * 1e3,
+                1.0 / dt.max(1e-9),
+                tets_s,
+                if ctl.use_lod(t) { "on (interacting)" } else { "full" },
+            );
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_state_round_trips() {
+        let s = FrameState {
+            camera: Camera {
+                position: geom::DVec3::new(1.5, -2.0, 3.25),
+                focal_point: geom::DVec3::new(0.1, 0.2, 0.3),
+                view_up: geom::DVec3::new(0.0, 0.0, 1.0),
+                view_angle: 17.0,
+                parallel: true,
+                parallel_scale: 4.5,
+            },
+            lod: false,
+            status: true,
+            preset: 7,
+            quit: true,
+        };
+        assert_eq!(FrameState::decode(&s.encode()).unwrap(), s);
+        assert!(FrameState::decode(&[0u8; 10]).is_err());
+    }
+}
