@@ -97,7 +97,8 @@ impl FrameState {
     }
 }
 
-/// Where this rank's window goes.
+/// Where this rank's window goes: fullscreen on its monitor, at its `window` rectangle, or
+/// (no `window`) at its wall viewport position.
 fn placement(wall: &Wall, rank: usize) -> Option<WindowPlacement> {
     let t = wall.tile_of_rank(rank)?;
     let size = (t.viewport.w.max(1) as u32, t.viewport.h.max(1) as u32);
@@ -112,9 +113,11 @@ fn placement(wall: &Wall, rank: usize) -> Option<WindowPlacement> {
             pos: Some((r.x as i32, r.y as i32)),
             size: (r.w.max(1) as u32, r.h.max(1) as u32),
         },
+        // One window: where the window manager puts it. A wall on one screen: each window at
+        // its tile's wall position.
         (false, None) => WindowPlacement {
             fullscreen_monitor: None,
-            pos: None,
+            pos: (wall.tiles.len() > 1).then_some((t.viewport.x as i32, t.viewport.y as i32)),
             size,
         },
     })
