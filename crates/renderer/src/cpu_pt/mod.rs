@@ -1,1 +1,234 @@
-//! Native CPU projected-tetrahedra rasterizer (owned by renderer C).
+//! Native CPU projected-tetrahedra backend (`cpu-pt`): every tet's exact ray segments,
+//! rasterized in software on all cores (rayon), with pre-integrated colour for linear scalars.
+//!
+//! # Algorithm (one frame, for all tiles at once)
+//! 1. Transform the points to view space and onto the sample grid (parallel).
+//! 2. Classify the tets (parallel, in mesh order): drop those behind the eye, beyond the far
+//!    plane, outside every tile, covering no sample centre, or whose scalar range has zero
+//!    opacity; key the rest by the squared distance from the eye to the centroid
+//!    (perspective-correct; the view depth for parallel projection).
+//! 3. Bin them into bands of rows of each tile (32 rows by default); each band radix-sorts its
+//!    own keys. Sorting per band instead of once globally keeps a band's tets — a slab of the
+//!    mesh — and their vertices in cache while it renders (measured: about 25% less CPU time
+//!    than one global sort followed by binning in order); the work is still done once per
+//!    frame whatever the number of tiles.
+//! 4. Each band (a rayon task that owns its pixels: no atomics) first z-buffers the opaque
+//!    triangles (Lambert plus ambient headlight, [`crate::scene::shade`]), then composites its
+//!    tets front to back. For each sample it computes the tet's ray segment exactly from the
+//!    four face planes (see [`tet`]) — instead of Shirley–Tuchman triangles, which this is
+//!    equivalent to but exact per pixel — clamped to the near plane (cells crossing it, the eye
+//!    inside the mesh) and to the opaque surface (the segment is cut at it). Colour and opacity
+//!    come from the cumulative pre-integration tables of [`table`]. Early ray termination at
+//!    α ≥ [`raster::SATURATED`].
+//!
+//! # Limits
+//! The centroid-distance order is exact for many meshes but not all (no visibility sort by
+//! centroids is: long thin or very different-sized neighbours can be misordered); a misordered
+//! pair of adjacent tets swaps two short segments of similar colour, a small error. An exact
+//! MPVONC-style topological sort needs face adjacency and fails on cycles; not done here.
+//! Lines of the opaque mesh are not drawn (as in the reference).
+//!
+//! # Level of detail
+//! [`CpuPtBackend::set_resolution_scale`] renders on a coarser sample grid (scale s in 0..1:
+//! one sample per 1/s pixels, on a grid shared by all tiles) and upsamples bilinearly
+//! (premultiplied colour; nearest depth), so tiles still stitch exactly.
+//! [`CpuPtBackend::set_frame_budget`] picks the scale (1, ½, ¼) from the last frame's time.
+
+pub mod frame;
+pub mod opaque;
+pub mod pipeline;
+pub mod raster;
+pub mod sort;
+pub mod table;
+pub mod tet;
+mod upscale;
+
+use crate::backend::{Backend, FrameView, RenderError, RenderTimings, TileImage};
+use crate::scene::Scene;
+use crate::transfer::TransferFunction;
+use frame::FrameGeom;
+use geom::Rect;
+pub use pipeline::FrameStats;
+use pipeline::{FrameInput, GridRect, Volume};
+use table::{PreTable, TABLE_SIZE};
+
+/// The lowest resolution scale automatic level of detail picks.
+pub const MIN_AUTO_SCALE: f32 = 0.25;
+
+/// Default rows per band.
+const BAND_ROWS: usize = 32;
+
+/// The native CPU projected-tetrahedra backend.
+#[derive(Debug)]
+pub struct CpuPtBackend {
+    scale: f32,
+    band_rows: usize,
+    /// Tables for (transfer function, unit distance bits): compared by value, so a caller that
+    /// forgets to bump `Scene::generation` still gets the right table (a compare of a few
+    /// nodes per frame).
+    table: Option<(TransferFunction, u32, PreTable)>,
+    last: FrameStats,
+    /// Frame-time budget in seconds for automatic level of detail.
+    budget: Option<f64>,
+}
+
+impl Default for CpuPtBackend {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl CpuPtBackend {
+    pub fn new() -> Self {
+        CpuPtBackend {
+            scale: 1.0,
+            band_rows: BAND_ROWS,
+            table: None,
+            last: FrameStats::default(),
+            budget: None,
+        }
+    }
+
+    /// Automatic level of detail: after each frame, halve the resolution scale (down to
+    /// [`MIN_AUTO_SCALE`]) when the frame took longer than `seconds`, double it (up to 1) when
+    /// it took less than a fifth of it (a frame at double resolution costs about 4×). None
+    /// turns it off and leaves the scale where it is.
+    pub fn set_frame_budget(&mut self, seconds: Option<f64>) {
+        self.budget = seconds.filter(|s| *s > 0.0 && s.is_finite());
+    }
+
+    fn adapt_scale(&mut self, frame_s: f64) {
+        let Some(budget) = self.budget else { return };
+        if frame_s > budget && self.scale > MIN_AUTO_SCALE {
+            self.scale = (self.scale * 0.5).max(MIN_AUTO_SCALE);
+        } else if frame_s < budget / 5.0 && self.scale < 1.0 {
+            self.scale = (self.scale * 2.0).min(1.0);
+        }
+    }
+
+    /// Work counts of the last frame rendered.
+    pub fn last_stats(&self) -> FrameStats {
+        self.last
+    }
+
+    /// Renders on a grid of `scale` samples per pixel and axis (1, ½, ¼, …; 0 < scale ≤ 1)
+    /// and upsamples: the level of detail for interaction.
+    pub fn set_resolution_scale(&mut self, scale: f32) -> Result<(), RenderError> {
+        if !(scale > 0.0 && scale <= 1.0) {
+            return Err(RenderError::Invalid(format!(
+                "resolution scale {scale} must be in (0, 1]"
+            )));
+        }
+        self.scale = scale;
+        Ok(())
+    }
+
+    pub fn resolution_scale(&self) -> f32 {
+        self.scale
+    }
+
+    /// Rows of one band, the unit of parallel work (default 32).
+    pub fn set_band_rows(&mut self, rows: usize) {
+        self.band_rows = rows.max(1);
+    }
+
+    fn table_for(&mut self, scene: &Scene) -> Result<&PreTable, RenderError> {
+        let unit = scene.unit_distance.to_bits();
+        if !matches!(&self.table, Some((tf, u, _)) if *u == unit && *tf == scene.tf) {
+            let t = PreTable::new(&scene.tf.bake(TABLE_SIZE), scene.unit_distance).ok_or_else(
+                || RenderError::Invalid(format!("unit distance {}", scene.unit_distance)),
+            )?;
+            self.table = Some((scene.tf.clone(), unit, t));
+        }
+        match &self.table {
+            Some((_, _, t)) => Ok(t),
+            None => Err(RenderError::Invalid("no transfer function table".into())),
+        }
+    }
+}
+
+/// The sample-grid rectangle that bilinear upsampling of `tile` at `scale` needs.
+fn grid_rect(tile: &Rect, scale: f64) -> GridRect {
+    if scale == 1.0 {
+        return GridRect {
+            x0: tile.x as i32,
+            y0: tile.y as i32,
+            w: tile.w.max(0) as usize,
+            h: tile.h.max(0) as usize,
+        };
+    }
+    let lo = |a: i64| ((a as f64 + 0.5) * scale - 0.5).floor() as i32;
+    let hi = |a: i64, n: i64| ((((a + n) as f64) - 0.5) * scale - 0.5).ceil() as i32;
+    let (x0, y0) = (lo(tile.x), lo(tile.y));
+    GridRect {
+        x0,
+        y0,
+        w: (hi(tile.x, tile.w) - x0 + 1).max(0) as usize,
+        h: (hi(tile.y, tile.h) - y0 + 1).max(0) as usize,
+    }
+}
+
+impl Backend for CpuPtBackend {
+    fn name(&self) -> &'static str {
+        "cpu-pt"
+    }
+
+    fn render(
+        &mut self,
+        scene: &Scene,
+        view: &FrameView,
+    ) -> Result<(Vec<TileImage>, RenderTimings), RenderError> {
+        scene.validate()?;
+        for t in &view.tiles {
+            if t.w < 0 || t.h < 0 || t.w * t.h > 1 << 28 {
+                return Err(RenderError::Invalid(format!("tile {t:?} has a bad size")));
+            }
+        }
+        let (near, far) = view.near_far(&scene.bounds());
+        let cam = &view.camera;
+        let wall = Rect::new(0, 0, view.wall_width.into(), view.wall_height.into());
+        let proj = cam.tile_projection(view.wall_width, view.wall_height, wall, near, far);
+        let scale = self.scale as f64;
+        let geom = FrameGeom::new(
+            cam.view_matrix(),
+            proj,
+            cam.parallel,
+            (view.wall_width, view.wall_height),
+            scale,
+            near,
+            far,
+        )?;
+        let band_rows = self.band_rows;
+        let range = scene.tf.range();
+        let range = (range.0 as f32, range.1 as f32);
+        let table = self.table_for(scene)?;
+        let volume = scene.volume.then_some(Volume {
+            points: &scene.piece.points,
+            scalars: &scene.piece.scalars,
+            tets: &scene.piece.tets,
+            table,
+            range,
+        });
+        let grids: Vec<GridRect> = view.tiles.iter().map(|t| grid_rect(t, scale)).collect();
+        let input = FrameInput {
+            volume,
+            opaque: &scene.opaque,
+            geom,
+            tiles: &grids,
+            band_rows,
+        };
+        let start = std::time::Instant::now();
+        let (images, mut timings, stats) = pipeline::render(&input)?;
+        self.last = stats;
+        let t0 = std::time::Instant::now();
+        let tiles = view
+            .tiles
+            .iter()
+            .zip(images)
+            .map(|(t, img)| upscale::to_tile(*t, img, scale))
+            .collect();
+        timings.raster_s += t0.elapsed().as_secs_f64();
+        self.adapt_scale(start.elapsed().as_secs_f64());
+        Ok((tiles, timings))
+    }
+}

@@ -1,0 +1,335 @@
+//! Pre-integration of the transfer function for linear scalars: cumulative opacity and
+//! opacity-weighted colour over the normalized scalar, and the exact segment integral built on it.
+//!
+//! With u the scalar normalized to the transfer function's range (0..1, clamped outside) and
+//! O(u), c(u) its opacity and colour, the tables hold T(u) = ∫₀ᵘ O and K(u) = ∫₀ᵘ c·O. A segment
+//! of length ℓ along which u goes linearly from u_f to u_b has optical depth
+//! ℓ/unit · (T(u_b) − T(u_f))/(u_b − u_f), exactly (up to the table's resolution; T and K extend
+//! linearly outside 0..1, which is the clamped transfer function). Its colour uses the
+//! τ-weighted mean colour (K differences over T differences) times α; where the colour and the
+//! opacity change a lot inside one segment it is split into pieces, each integrated so, which
+//! converges to the reference integral C = ∫ c τ exp(−∫τ) dt.
+
+/// Number of table entries the backend bakes (the transfer function is sampled at this many
+/// evenly spaced scalars).
+pub const TABLE_SIZE: usize = 2048;
+
+/// The most pieces one segment is split into.
+const MAX_PIECES: usize = 8;
+
+/// Cumulative tables for one transfer function and one opacity unit distance.
+#[derive(Clone, Debug)]
+pub struct PreTable {
+    /// (r, g, b, opacity) at node k, u_k = k/(n−1).
+    base: Vec<[f32; 4]>,
+    /// (T, K_r, K_g, K_b) at node k.
+    cum: Vec<[f32; 4]>,
+    /// Prefix count of table cells with some opacity: cell k (between nodes k and k+1) is
+    /// visible when base[k] or base[k+1] has opacity > 0.
+    visible_prefix: Vec<u32>,
+    /// n − 1.
+    scale: f32,
+    /// 1 / unit distance.
+    inv_unit: f32,
+}
+
+/// The colour (premultiplied) and opacity of one segment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment {
+    pub color: [f32; 3],
+    pub alpha: f32,
+}
+
+impl PreTable {
+    /// Builds the tables from `baked` (r, g, b, opacity) at evenly spaced scalars over the
+    /// transfer function's range, for opacity unit distance `unit_distance`. Returns None when
+    /// fewer than 2 samples are given or the unit distance is not positive and finite.
+    pub fn new(baked: &[[f32; 4]], unit_distance: f32) -> Option<PreTable> {
+        if baked.len() < 2 || !(unit_distance > 0.0 && unit_distance.is_finite()) {
+            return None;
+        }
+        let base: Vec<[f32; 4]> = baked
+            .iter()
+            .map(|c| {
+                let f = |v: f32| {
+                    if v.is_finite() {
+                        v.clamp(0.0, 1.0)
+                    } else {
+                        0.0
+                    }
+                };
+                [f(c[0]), f(c[1]), f(c[2]), f(c[3])]
+            })
+            .collect();
+        let n = base.len();
+        let h = 1.0 / (n - 1) as f64;
+        let mut cum = Vec::with_capacity(n);
+        let mut acc = [0.0f64; 4];
+        cum.push([0.0f32; 4]);
+        let weighted = |c: &[f32; 4]| {
+            let o = c[3] as f64;
+            [o, c[0] as f64 * o, c[1] as f64 * o, c[2] as f64 * o]
+        };
+        for k in 1..n {
+            let a = weighted(&base[k - 1]);
+            let b = weighted(&base[k]);
+            for ch in 0..4 {
+                acc[ch] += 0.5 * h * (a[ch] + b[ch]);
+            }
+            cum.push(acc.map(|v| v as f32));
+        }
+        let mut visible_prefix = Vec::with_capacity(n);
+        visible_prefix.push(0u32);
+        for k in 0..n - 1 {
+            let vis = base[k][3] > 0.0 || base[k + 1][3] > 0.0;
+            visible_prefix.push(visible_prefix[k] + vis as u32);
+        }
+        Some(PreTable {
+            base,
+            cum,
+            visible_prefix,
+            scale: (n - 1) as f32,
+            inv_unit: 1.0 / unit_distance,
+        })
+    }
+
+    /// Whether some scalar in `lo..=hi` (normalized, clamped to 0..1) has non-zero opacity.
+    pub fn any_visible(&self, lo: f32, hi: f32) -> bool {
+        let last = self.visible_prefix.len() - 1;
+        let cell = |u: f32| ((u.clamp(0.0, 1.0) * self.scale) as usize).min(last - 1);
+        let (a, b) = (cell(lo), cell(hi));
+        if lo.is_nan() || hi.is_nan() || lo > hi {
+            return false;
+        }
+        self.visible_prefix[b + 1] > self.visible_prefix[a]
+    }
+
+    /// The base (r, g, b, O) at u, linearly interpolated, clamped outside 0..1.
+    #[inline(always)]
+    fn base_at(&self, u: f32) -> [f32; 4] {
+        let x = (u * self.scale).clamp(0.0, self.scale);
+        let k = (x as usize).min(self.base.len() - 2);
+        let f = x - k as f32;
+        lerp4(&self.base[k], &self.base[k + 1], f)
+    }
+
+    /// (T, K) at u, extended linearly outside 0..1.
+    #[inline(always)]
+    fn cum_at(&self, u: f32) -> [f32; 4] {
+        let x = u * self.scale;
+        if x <= 0.0 {
+            let s = &self.base[0];
+            let d = u; // times the slope at the low end
+            [d * s[3], d * s[0] * s[3], d * s[1] * s[3], d * s[2] * s[3]]
+        } else if x >= self.scale {
+            let last = self.base.len() - 1;
+            let s = &self.base[last];
+            let c = &self.cum[last];
+            let d = u - 1.0;
+            [
+                c[0] + d * s[3],
+                c[1] + d * s[0] * s[3],
+                c[2] + d * s[1] * s[3],
+                c[3] + d * s[2] * s[3],
+            ]
+        } else {
+            let k = (x as usize).min(self.cum.len() - 2);
+            let f = x - k as f32;
+            lerp4(&self.cum[k], &self.cum[k + 1], f)
+        }
+    }
+
+    /// Colour and opacity of a segment of length `ell` along which the normalized scalar goes
+    /// linearly from `uf` (front) to `ub` (back).
+    #[inline(always)]
+    pub fn segment(&self, uf: f32, ub: f32, ell: f32) -> Segment {
+        let du = ub - uf;
+        let cells = du.abs() * self.scale;
+        if cells < 0.5 {
+            return self.piece_const(0.5 * (uf + ub), ell);
+        }
+        let a = self.cum_at(uf);
+        let b = self.cum_at(ub);
+        let seg = self.piece(&a, &b, du, ell);
+        // Split where both the colour and the opacity vary enough inside the segment for the
+        // τ-weighted mean colour to be off: the error grows with α·(1 − α)·Δc.
+        // need ≤ cells/64, so short segments skip the test.
+        if cells <= 64.0 {
+            return seg;
+        }
+        let need = cells.min(1024.0) * seg.alpha * (1.0 - seg.alpha) * (1.0 / 16.0);
+        if need <= 1.0 {
+            return seg;
+        }
+        let m = (need.ceil() as usize).min(MAX_PIECES);
+        self.pieces(uf, du, ell, m, a)
+    }
+
+    #[inline(never)]
+    fn pieces(&self, uf: f32, du: f32, ell: f32, m: usize, first: [f32; 4]) -> Segment {
+        let inv = 1.0 / m as f32;
+        let (dl, ddu) = (ell * inv, du * inv);
+        let mut prev = first;
+        let mut color = [0.0f32; 3];
+        let mut trans = 1.0f32;
+        for i in 1..=m {
+            let next = self.cum_at(uf + ddu * i as f32);
+            let p = self.piece(&prev, &next, ddu, dl);
+            for (c, pc) in color.iter_mut().zip(p.color) {
+                *c += trans * pc;
+            }
+            trans *= 1.0 - p.alpha;
+            prev = next;
+        }
+        Segment {
+            color,
+            alpha: 1.0 - trans,
+        }
+    }
+
+    /// One piece from cumulative values `a` (front) and `b` (back), scalar change `du`.
+    #[inline(always)]
+    fn piece(&self, a: &[f32; 4], b: &[f32; 4], du: f32, ell: f32) -> Segment {
+        let dt = b[0] - a[0];
+        // One division for both dt/du and 1/dt.
+        let r = 1.0 / (du * dt);
+        if !r.is_finite() {
+            return Segment {
+                color: [0.0; 3],
+                alpha: 0.0,
+            };
+        }
+        let od = dt * dt * r * ell * self.inv_unit;
+        let alpha = 1.0 - fast_exp_neg(od.max(0.0));
+        let inv = du * r * alpha;
+        let c = |ch: usize| ((b[ch] - a[ch]) * inv).clamp(0.0, alpha);
+        Segment {
+            color: [c(1), c(2), c(3)],
+            alpha,
+        }
+    }
+
+    /// A piece with (nearly) constant scalar u.
+    #[inline(always)]
+    fn piece_const(&self, u: f32, ell: f32) -> Segment {
+        let s = self.base_at(u);
+        let alpha = 1.0 - fast_exp_neg(s[3] * ell * self.inv_unit);
+        Segment {
+            color: [s[0] * alpha, s[1] * alpha, s[2] * alpha],
+            alpha,
+        }
+    }
+}
+
+#[inline(always)]
+fn lerp4(a: &[f32; 4], b: &[f32; 4], f: f32) -> [f32; 4] {
+    [
+        a[0] + (b[0] - a[0]) * f,
+        a[1] + (b[1] - a[1]) * f,
+        a[2] + (b[2] - a[2]) * f,
+        a[3] + (b[3] - a[3]) * f,
+    ]
+}
+
+/// exp(−x) for x ≥ 0, relative error below 5e-6 (2^f by a degree-5 Taylor polynomial on
+/// f in −½..½, the integer part in the exponent bits); 0 beyond x ≈ 87.
+#[inline(always)]
+pub fn fast_exp_neg(x: f32) -> f32 {
+    let y = -x * std::f32::consts::LOG2_E;
+    if y.is_nan() || y < -126.0 {
+        return 0.0;
+    }
+    // Truncation of y − ½ (negative) rounds y to the nearest integer, up at ties.
+    let fi = (y - 0.5) as i32;
+    let f = y - fi as f32; // −½..½
+    let p = 1.0
+        + f * (std::f32::consts::LN_2
+            + f * (0.240_226_5 + f * (0.055_504_11 + f * (0.009_618_129 + f * 0.001_333_355_8))));
+    let bits = ((fi + 127) as u32) << 23;
+    p * f32::from_bits(bits)
+}
+
+/// ⌊x⌋ as an integer (saturating), without a libm call.
+#[inline(always)]
+pub fn floor_i(x: f32) -> i32 {
+    let i = x as i32;
+    i - ((i as f32) > x) as i32
+}
+
+/// ⌈x⌉ as an integer (saturating), without a libm call.
+#[inline(always)]
+pub fn ceil_i(x: f32) -> i32 {
+    let i = x as i32;
+    i + ((i as f32) < x) as i32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_exp_matches_std() {
+        for i in 0..2000 {
+            let x = i as f32 * 0.01;
+            let a = fast_exp_neg(x);
+            let b = (-x).exp();
+            assert!((a - b).abs() <= 5e-6 * b + 1e-30, "x={x} {a} {b}");
+        }
+        assert_eq!(fast_exp_neg(200.0), 0.0);
+        assert_eq!(fast_exp_neg(f32::NAN), 0.0);
+    }
+
+    #[test]
+    fn floor_and_ceil() {
+        for x in [-2.5f32, -2.0, -0.1, 0.0, 0.3, 1.0, 7.9] {
+            assert_eq!(floor_i(x), x.floor() as i32, "{x}");
+            assert_eq!(ceil_i(x), x.ceil() as i32, "{x}");
+        }
+    }
+
+    /// Constant opacity 0.5, constant colour: α = 1 − exp(−0.5 ℓ/u) whatever the scalars.
+    #[test]
+    fn constant_tf_is_beer_lambert() {
+        let t = PreTable::new(&[[0.2, 0.4, 0.6, 0.5]; 16], 2.0).unwrap();
+        for (uf, ub) in [(0.1f32, 0.9f32), (0.5, 0.5), (-1.0, 2.0), (0.7, 0.2)] {
+            let s = t.segment(uf, ub, 3.0);
+            let want = 1.0 - (-0.5f32 * 3.0 / 2.0).exp();
+            assert!((s.alpha - want).abs() < 1e-5, "{uf} {ub} {s:?}");
+            assert!((s.color[1] - 0.4 * want).abs() < 1e-5);
+        }
+    }
+
+    /// Linear opacity ramp O(u) = u: optical depth ℓ/u_d · (u_f + u_b)/2.
+    #[test]
+    fn ramp_optical_depth_is_the_mean_opacity() {
+        let n = 257;
+        let baked: Vec<[f32; 4]> = (0..n)
+            .map(|k| {
+                let u = k as f32 / (n - 1) as f32;
+                [1.0, 1.0, 1.0, u]
+            })
+            .collect();
+        let t = PreTable::new(&baked, 1.0).unwrap();
+        let s = t.segment(0.2, 0.6, 0.5);
+        let want = 1.0 - (-0.5f32 * 0.4).exp();
+        assert!((s.alpha - want).abs() < 1e-5, "{s:?} {want}");
+        // Clamped beyond the range: u from 0.5 to 1.5 has mean opacity (0.75·0.5 + 1·0.5).
+        let s = t.segment(0.5, 1.5, 1.0);
+        let want = 1.0 - (-(0.375f32 + 0.5)).exp();
+        assert!((s.alpha - want).abs() < 1e-5, "{s:?} {want}");
+        assert!(t.any_visible(0.0, 0.001));
+    }
+
+    #[test]
+    fn invisible_ranges_are_found() {
+        let mut baked = vec![[1.0, 0.0, 0.0, 0.0]; 11];
+        baked[7][3] = 0.3;
+        let t = PreTable::new(&baked, 1.0).unwrap();
+        assert!(!t.any_visible(0.0, 0.55));
+        assert!(t.any_visible(0.0, 0.65));
+        assert!(t.any_visible(0.75, 0.79));
+        assert!(!t.any_visible(0.81, 2.0));
+        assert!(PreTable::new(&baked[..1], 1.0).is_none());
+        assert!(PreTable::new(&baked, 0.0).is_none());
+    }
+}

@@ -1,0 +1,171 @@
+//! One tetrahedron, set up for exact ray segments: its four face planes as affine functions of
+//! the sample grid (in h, see `frame`), its scalar along every ray, its grid bounds (clipped at
+//! the near plane).
+//!
+//! The ray of a sample enters a convex cell at the farthest of its entry planes and leaves at
+//! the nearest of its exit planes (entry: the eye is outside that face). In h (larger = nearer)
+//! that is h_f = min over entry faces, h_b = max over exit faces; the ray hits the cell iff
+//! h_f > h_b. Clamping h_f to the near plane handles cells crossing it and the eye inside a
+//! cell (no entry face); raising h_b to an opaque surface cuts the segment exactly there.
+
+use super::frame::FrameGeom;
+use super::table::{ceil_i, floor_i};
+use geom::Vec3;
+
+/// A transformed mesh point: view-space position, grid position, normalized scalar.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C)]
+pub struct Vert {
+    pub p: [f32; 3],
+    pub g: [f32; 2],
+    pub u: f32,
+}
+
+/// A rectangle of the sample grid with float bounds (inclusive).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridBox {
+    pub x0: f32,
+    pub y0: f32,
+    pub x1: f32,
+    pub y1: f32,
+}
+
+impl GridBox {
+    fn of(points: &[[f32; 2]]) -> GridBox {
+        let mut b = GridBox {
+            x0: f32::INFINITY,
+            y0: f32::INFINITY,
+            x1: f32::NEG_INFINITY,
+            y1: f32::NEG_INFINITY,
+        };
+        for p in points {
+            b.x0 = b.x0.min(p[0]);
+            b.y0 = b.y0.min(p[1]);
+            b.x1 = b.x1.max(p[0]);
+            b.y1 = b.y1.max(p[1]);
+        }
+        b
+    }
+
+    /// The integer samples inside, (x0, y0, x1, y1) inclusive, or None when it holds none.
+    pub fn samples(&self) -> Option<[i32; 4]> {
+        const EPS: f32 = 1e-3;
+        let lim = 1.0e9f32;
+        let x0 = ceil_i((self.x0 - EPS).max(-lim));
+        let y0 = ceil_i((self.y0 - EPS).max(-lim));
+        let x1 = floor_i((self.x1 + EPS).min(lim));
+        let y1 = floor_i((self.y1 + EPS).min(lim));
+        (x0 <= x1 && y0 <= y1).then_some([x0, y0, x1, y1])
+    }
+}
+
+/// Grid bounds of the part of a tet (or triangle) in front of the near plane and not beyond
+/// the far plane; None when it is entirely behind the near plane or beyond the far plane.
+pub fn clipped_bounds(v: &[Vert], fg: &FrameGeom) -> Option<GridBox> {
+    let w = |p: &[f32; 3]| -p[2];
+    let (mut wmin, mut wmax) = (f32::INFINITY, f32::NEG_INFINITY);
+    for x in v {
+        wmin = wmin.min(w(&x.p));
+        wmax = wmax.max(w(&x.p));
+    }
+    if !(wmax >= fg.near && wmin <= fg.far) {
+        return None;
+    }
+    if fg.parallel || wmin >= fg.near {
+        let g: [[f32; 2]; 4] = std::array::from_fn(|i| v[i.min(v.len() - 1)].g);
+        return Some(GridBox::of(&g[..v.len()]));
+    }
+    // Vertices in front of the near plane, and the edges' crossings of it.
+    let mut pts = [[0.0f32; 2]; 10];
+    let mut n = 0;
+    for (i, a) in v.iter().enumerate() {
+        let wa = w(&a.p);
+        if wa >= fg.near {
+            pts[n] = a.g;
+            n += 1;
+        }
+        for b in &v[i + 1..] {
+            let wb = w(&b.p);
+            if (wa < fg.near) != (wb < fg.near) {
+                let t = (fg.near - wa) / (wb - wa);
+                let pa = Vec3::from(a.p);
+                let p = pa + (Vec3::from(b.p) - pa) * t;
+                pts[n] = fg.to_grid(Vec3::new(p.x, p.y, -fg.near));
+                n += 1;
+            }
+        }
+    }
+    Some(GridBox::of(&pts[..n]))
+}
+
+/// A tet ready to rasterize.
+#[derive(Clone, Debug)]
+pub struct TetRaster {
+    /// h = c₀ + cₓ·gx + c_y·gy per face; entry faces first.
+    pub faces: [[f32; 3]; 4],
+    pub n_entry: usize,
+    /// Normalized scalar along the ray: u = U0(g) + w·U1(g), each (c₀, cₓ, c_y).
+    pub u0: [f32; 3],
+    pub u1: [f32; 3],
+    pub bounds: GridBox,
+}
+
+impl TetRaster {
+    /// Sets up a tet; None when degenerate (zero volume) or not visible in front of the eye.
+    pub fn new(v: &[Vert; 4], fg: &FrameGeom) -> Option<TetRaster> {
+        let bounds = clipped_bounds(v, fg)?;
+        let p: [Vec3; 4] = std::array::from_fn(|i| Vec3::from(v[i].p));
+        let (e1, e2, e3) = (p[1] - p[0], p[2] - p[0], p[3] - p[0]);
+        let c23 = e2.cross(e3);
+        let det = e1.dot(c23);
+        let scale = e1.length() * e2.length() * e3.length();
+        if det.is_nan() || det.abs() <= 1e-7 * scale || !det.is_finite() {
+            return None;
+        }
+        // Scalar gradient: solve [e1; e2; e3] g = Δu.
+        let du = [v[1].u - v[0].u, v[2].u - v[0].u, v[3].u - v[0].u];
+        let grad = (c23 * du[0] + e3.cross(e1) * du[1] + e1.cross(e2) * du[2]) / det;
+        let u_at_eye = v[0].u - grad.dot(p[0]);
+        let (u0, u1) = if fg.parallel {
+            (
+                [u_at_eye + grad.dot(fg.r0), grad.dot(fg.rx), grad.dot(fg.ry)],
+                [-grad.z, 0.0, 0.0],
+            )
+        } else {
+            (
+                [u_at_eye, 0.0, 0.0],
+                [grad.dot(fg.r0), grad.dot(fg.rx), grad.dot(fg.ry)],
+            )
+        };
+        let mut entry = [[0.0f32; 3]; 4];
+        let mut exit = [[0.0f32; 3]; 4];
+        let (mut ne, mut nx) = (0, 0);
+        for k in 0..4 {
+            let (a, b, c) = (p[(k + 1) % 4], p[(k + 2) % 4], p[(k + 3) % 4]);
+            let mut n = (b - a).cross(c - a);
+            if n.dot(p[k] - a) > 0.0 {
+                n = -n;
+            }
+            let e = n.dot(a);
+            let is_entry = if fg.parallel { n.z >= 0.0 } else { e <= 0.0 };
+            let h = fg.plane_h(n, e);
+            if is_entry {
+                entry[ne] = h;
+                ne += 1;
+            } else {
+                exit[nx] = h;
+                nx += 1;
+            }
+        }
+        let mut faces = [[0.0f32; 3]; 4];
+        faces[..ne].copy_from_slice(&entry[..ne]);
+        faces[ne..].copy_from_slice(&exit[..nx]);
+        Some(TetRaster {
+            faces,
+            n_entry: ne,
+            u0,
+            u1,
+            bounds,
+        })
+    }
+}
