@@ -72,7 +72,11 @@ impl FrameState {
 
     fn decode(bytes: &[u8]) -> Result<FrameState> {
         if bytes.len() != STATE_F64S * 8 {
-            bail!("frame state of {} bytes, expected {}", bytes.len(), STATE_F64S * 8);
+            bail!(
+                "frame state of {} bytes, expected {}",
+                bytes.len(),
+                STATE_F64S * 8
+            );
         }
         let v: Vec<f64> = bytes
             .chunks_exact(8)
@@ -99,10 +103,11 @@ impl FrameState {
 
 /// Where this rank's window goes: fullscreen on its monitor, at its `window` rectangle, or
 /// (no `window`) at its wall viewport position.
-fn placement(wall: &Wall, rank: usize) -> Option<WindowPlacement> {
+/// A `--size` tile (`desk`) is always a window.
+fn placement(wall: &Wall, rank: usize, desk: bool) -> Option<WindowPlacement> {
     let t = wall.tile_of_rank(rank)?;
     let size = (t.viewport.w.max(1) as u32, t.viewport.h.max(1) as u32);
-    Some(match (t.fullscreen, t.window) {
+    Some(match (t.fullscreen && !desk, t.window) {
         (true, _) => WindowPlacement {
             fullscreen_monitor: Some(t.monitor.unwrap_or(0)),
             pos: None,
@@ -124,7 +129,12 @@ fn placement(wall: &Wall, rank: usize) -> Option<WindowPlacement> {
 }
 
 /// The interactive loop on `comm` (every rank calls it with the same arguments).
-pub fn run_on(comm: &dyn Communicator, mesh: &str, a: &RenderArgs, i: &InteractiveArgs) -> Result<()> {
+pub fn run_on(
+    comm: &dyn Communicator,
+    mesh: &str,
+    a: &RenderArgs,
+    i: &InteractiveArgs,
+) -> Result<()> {
     let rank = comm.rank();
     let mut session = Session::prepare(comm, mesh, a, None)?;
     let wall = session.wall().clone();
@@ -138,7 +148,7 @@ pub fn run_on(comm: &dyn Communicator, mesh: &str, a: &RenderArgs, i: &Interacti
         _ => Ok(None),
     };
     let mut script = phase(comm, script)?;
-    let opened = match placement(&wall, rank) {
+    let opened = match placement(&wall, rank, a.wall.is_none()) {
         Some(p) => Window::open(&format!("tessera — tile {}", tile.unwrap_or(0)), p).map(Some),
         None => Ok(None),
     };
@@ -153,7 +163,8 @@ pub fn run_on(comm: &dyn Communicator, mesh: &str, a: &RenderArgs, i: &Interacti
         let t = start.elapsed().as_secs_f64();
         // Input: the controller applies its window's events and the script's.
         let mut stop_here = false;
-        let mut events: Vec<InputEvent> = window.as_mut().map(Window::poll_events).unwrap_or_default();
+        let mut events: Vec<InputEvent> =
+            window.as_mut().map(Window::poll_events).unwrap_or_default();
         if is_controller {
             if let Some(s) = script.as_mut() {
                 events.extend(s.due(t));
@@ -210,7 +221,11 @@ pub fn run_on(comm: &dyn Communicator, mesh: &str, a: &RenderArgs, i: &Interacti
                 dt * 1e3,
                 1.0 / dt.max(1e-9),
                 tets_s,
-                if ctl.use_lod(t) { "on (interacting)" } else { "full" },
+                if ctl.use_lod(t) {
+                    "on (interacting)"
+                } else {
+                    "full"
+                },
             );
         }
     }

@@ -11,5 +11,6 @@ pub mod output;
 pub mod partcmd;
 pub mod progress;
 pub mod render;
+pub mod saved;
 pub mod scene_setup;
 pub mod wall;

@@ -29,12 +29,6 @@ pub fn run(
     let comm: &dyn Communicator = &world;
     let (rank, size) = (comm.rank(), comm.size());
     let checked = (|| -> Result<_> {
-        if let Some(dir) = write {
-            bail!(
-                "--write {}: saving partitions is not built yet",
-                dir.display()
-            );
-        }
         if regions.contains(&0) {
             bail!("--regions must be positive");
         }
@@ -58,6 +52,25 @@ pub fn run(
             partition::table_row(comm, &loaded.mesh, regions, rule)
         }),
     )?;
+    if let Some(dir) = write {
+        // The real partition over this job's ranks, saved for `tessera render DIR`.
+        let opts = partition::PartitionOptions { rule };
+        let parted = phase(
+            comm,
+            partition::partition(comm, loaded.mesh, loaded.surface, &opts),
+        )?;
+        phase(
+            comm,
+            crate::saved::save(comm, dir, &parted.mesh, &parted.tree),
+        )?;
+        if rank == 0 {
+            eprintln!(
+                "saved the partition for {size} rank(s) in {} (render it with `tessera render {}`)",
+                dir.display(),
+                dir.display()
+            );
+        }
+    }
     if rank == 0 {
         let cut_name = match cut {
             CutRule::Median => "median",

@@ -225,51 +225,92 @@ impl<'c> Session<'c> {
         })();
         let (wall, plan, background, spec) = phase(comm, setup)?;
 
-        // Read this rank's share.
-        let read = (|| -> Result<_> {
-            let src = mesh::read::MeshSource::parse(mesh_arg, a.q.clone())?.with_time(a.time);
-            let loaded = crate::progress::while_busy("reading", || {
-                mesh::read::read_share(&src, rank, size)
-            })?;
-            let m = setup::select_scalar(loaded.mesh, &spec, &src.describe())?;
-            let surf = if rank == 0 {
-                setup::file_surfaces(a, loaded.surface)?
-            } else {
-                mesh::Surface::default()
+        // A saved partition for this many ranks loads as it is; anything else is read and
+        // partitioned.
+        use crate::saved::Saved;
+        let (saved, saved_cells) = match crate::saved::saved_dir(mesh_arg) {
+            Some(dir) => {
+                let loaded = crate::saved::load(comm, &dir).and_then(|l| match l {
+                    Saved::Piece(..) if !a.surface.is_empty() => bail!("--surface cannot be combined with a saved partition yet: render the original mesh"),
+                    Saved::Piece(m, tree) => Ok((Some((setup::select_scalar(m, &spec, mesh_arg)?, tree)), None)),
+                    Saved::Other { source_cells } => Ok((None, Some(source_cells))),
+                });
+                phase(comm, loaded)?
+            }
+            None => (None, None),
+        };
+        // Read a saved partition's .pvtu when it was saved for another rank count.
+        let mesh_arg = &match (&saved_cells, crate::saved::saved_dir(mesh_arg)) {
+            (Some(_), Some(dir)) => dir.join("partition.pvtu").to_string_lossy().into_owned(),
+            _ => mesh_arg.to_string(),
+        };
+        let (part_mesh, part_surface, tree, tets_in, tets_partitioned, data_range, partition_s) =
+            match saved {
+                Some((m, tree)) => {
+                    let mut n = [m.tets.len() as u64];
+                    comm.allreduce_u64(&mut n, comm::ReduceOp::Sum)?;
+                    let range = setup::global_range(comm, &m)?;
+                    (m, mesh::Surface::default(), tree, n[0], n[0], range, 0.0)
+                }
+                None => {
+                    let read = (|| -> Result<_> {
+                        let src =
+                            mesh::read::MeshSource::parse(mesh_arg, a.q.clone())?.with_time(a.time);
+                        let loaded = crate::progress::while_busy("reading", || {
+                            mesh::read::read_share(&src, rank, size)
+                        })?;
+                        let mut m = setup::select_scalar(loaded.mesh, &spec, &src.describe())?;
+                        if let Some(cells) = saved_cells {
+                            // The unit distance counts the original input's cells, not the pieces'.
+                            m.source_cells = if rank == 0 { cells } else { 0 };
+                        }
+                        let surf = if rank == 0 {
+                            setup::file_surfaces(a, loaded.surface)?
+                        } else {
+                            mesh::Surface::default()
+                        };
+                        Ok((m, surf))
+                    })();
+                    let (local, surface) = phase(comm, read)?;
+                    let mut tets_in = [local.tets.len() as u64];
+                    comm.allreduce_u64(&mut tets_in, comm::ReduceOp::Sum)?;
+                    let data_range = setup::global_range(comm, &local)?;
+                    let t0 = Instant::now();
+                    let parted = partition::partition(
+                        comm,
+                        local,
+                        surface,
+                        &partition::PartitionOptions::default(),
+                    );
+                    let parted = phase(comm, parted)?;
+                    let partition_s = t0.elapsed().as_secs_f64();
+                    (
+                        parted.mesh,
+                        parted.surface,
+                        parted.tree,
+                        tets_in[0],
+                        parted.stats.tets_total,
+                        data_range,
+                        partition_s,
+                    )
+                }
             };
-            Ok((m, surf))
-        })();
-        let (local, surface) = phase(comm, read)?;
-        let mut tets_in = [local.tets.len() as u64];
-        comm.allreduce_u64(&mut tets_in, comm::ReduceOp::Sum)?;
-        let data_range = setup::global_range(comm, &local)?;
-
-        // Partition.
-        let t0 = Instant::now();
-        let parted = partition::partition(
-            comm,
-            local,
-            surface,
-            &partition::PartitionOptions::default(),
-        );
-        let parted = phase(comm, parted)?;
-        let partition_s = t0.elapsed().as_secs_f64();
 
         // The scene.
         let scene = (|| -> Result<_> {
             let range = setup::scalar_range(a, data_range)?;
             let tf = setup::transfer_function(a, range)?;
-            let piece = setup::piece(&parted.mesh)?;
-            let opaque = setup::opaque(&parted.surface, &piece, &a.isosurface, &tf)?;
+            let piece = setup::piece(&part_mesh)?;
+            let opaque = setup::opaque(&part_surface, &piece, &a.isosurface, &tf)?;
             Ok((piece, opaque, tf))
         })();
         let (piece, opaque, tf) = phase(comm, scene)?;
-        let bounds = setup::global_bounds(comm, &[parted.mesh.bounds(), parted.surface.bounds()])?;
+        let bounds = setup::global_bounds(comm, &[part_mesh.bounds(), part_surface.bounds()])?;
         let unit_distance = match a.unit_distance {
             Some(u) => u,
             None => renderer::transfer::default_unit_distance(
                 bounds.diagonal(),
-                parted.mesh.source_cells.max(1),
+                part_mesh.source_cells.max(1),
             ),
         };
         let scene = renderer::Scene {
@@ -313,7 +354,7 @@ impl<'c> Session<'c> {
             plan,
             scene,
             backend,
-            tree: parted.tree,
+            tree,
             bounds,
             base_camera,
             tiles,
@@ -324,8 +365,8 @@ impl<'c> Session<'c> {
                 1.0,
             ],
             radix_k: a.radix_k,
-            tets_in: tets_in[0],
-            tets_partitioned: parted.stats.tets_total,
+            tets_in,
+            tets_partitioned,
             partition_s,
         })
     }

@@ -107,7 +107,7 @@ fn view_scripted_drag_shows_render_azimuth_and_q_exits_0() {
     assert!(moved > 20, "azimuth −10° must change the picture (max diff {moved})");
 
     let script = dir.join("s.txt");
-    std::fs::write(&script, "at 0 drag left 20 0\nat 4 key q\n").expect("script");
+    std::fs::write(&script, "at 0 drag left 20 0\nat 3 key q\n").expect("script");
     let s = script.to_str().unwrap_or("");
     let child = std::thread::scope(|sc| {
         let run = sc.spawn(|| tessera(&["view", "synthetic:8", "--size", "160x120", "--script", s], 60));
@@ -117,4 +117,93 @@ fn view_scripted_drag_shows_render_azimuth_and_q_exits_0() {
     let (out, errs) = child;
     assert_ok(&out, "tessera view");
     assert!(errs[0] <= 2, "window vs render --azimuth -10: max channel error {}", errs[0]);
+}
+
+/// A 2×2 wall of 160×90 tiles with 8-pixel mullions, each window on the screen where its tile
+/// sits in the wall (grid tiles would be fullscreen, all on the one Xvfb monitor).
+fn wall_file(dir: &Path) -> PathBuf {
+    let p = dir.join("wall.toml");
+    let mut text = String::new();
+    for (i, (x, y)) in ORIGINS.iter().enumerate() {
+        text += &format!(
+            "[[tile]]\nid = {i}\nviewport = [{x}, {y}, 160, 90]\ndisplay_rank = {i}\nwindow = [{x}, {y}, 160, 90]\n\n"
+        );
+    }
+    std::fs::write(&p, text).expect("wall file");
+    p
+}
+
+const ORIGINS: [(u32, u32); 4] = [(0, 0), (168, 0), (0, 98), (168, 98)];
+
+#[test]
+fn wall_2x2_on_4_ranks_matches_render_tiles_and_q_ends_every_rank() {
+    let (x, _g) = screen();
+    let dir = tmp("wall");
+    let wall = wall_file(&dir);
+    let w = wall.to_str().unwrap_or("");
+    let refdir = dir.join("ref");
+    let r = refdir.to_str().unwrap_or("");
+    tests::mpirun_ok(4, TESSERA, &["render", "synthetic:8", "--wall", w, "--azimuth", "-10", "--out", r], Duration::from_secs(60));
+    let regions: Vec<_> = (0..4)
+        .map(|i| (ORIGINS[i].0, ORIGINS[i].1, load_rgb(&refdir.join(format!("tile-{i}.png")))))
+        .collect();
+
+    let script = dir.join("s.txt");
+    std::fs::write(&script, "at 0 drag left 20 0\nat 0 key h\nat 4 key q\n").expect("script");
+    let s = script.to_str().unwrap_or("");
+    let (out, errs) = std::thread::scope(|sc| {
+        let run = sc.spawn(|| {
+            tests::mpirun(4, TESSERA, &["display", "synthetic:8", "--wall", w, "--script", s], Duration::from_secs(60))
+        });
+        let errs = wait_for_match(x, &regions, Duration::from_secs(30));
+        (run.join().expect("runner"), errs)
+    });
+    assert_ok(&out, "mpirun -np 4 tessera display");
+    for (i, e) in errs.iter().enumerate() {
+        assert!(*e <= 2, "tile {i}: window vs render --azimuth -10: max channel error {e}");
+    }
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(" fps "), "h shows the status line: {err}");
+}
+
+#[test]
+fn killing_one_rank_ends_every_rank_within_10_s() {
+    let (_x, _g) = screen();
+    let dir = tmp("kill");
+    let wall = wall_file(&dir);
+    let w = wall.to_str().unwrap_or("");
+    let script = dir.join("long-script.txt");
+    std::fs::write(&script, "at 120 key q\n").expect("script");
+    let s = script.to_str().unwrap_or("");
+    std::thread::scope(|sc| {
+        let run = sc.spawn(|| {
+            tests::mpirun(4, TESSERA, &["display", "synthetic:8", "--wall", w, "--script", s], Duration::from_secs(60))
+        });
+        // Wait for the ranks (their command line names this test's script), then kill one.
+        let t = Instant::now();
+        let victim = loop {
+            let o = Command::new("pgrep").args(["-f", s]).output().expect("pgrep");
+            let ranks: Vec<u32> = String::from_utf8_lossy(&o.stdout)
+                .split_whitespace()
+                .filter_map(|p| p.parse().ok())
+                .filter(|p: &u32| {
+                    let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
+                    cmd.split(|&b| b == 0).next().is_some_and(|a0| a0 == TESSERA.as_bytes())
+                })
+                .collect();
+            if ranks.len() == 4 {
+                break ranks[2];
+            }
+            assert!(t.elapsed() < Duration::from_secs(30), "ranks did not start: {ranks:?}");
+            std::thread::sleep(Duration::from_millis(200));
+        };
+        std::thread::sleep(Duration::from_secs(2)); // let the frame loop run
+        let killed = Instant::now();
+        let k = Command::new("kill").args(["-TERM", &victim.to_string()]).status().expect("kill");
+        assert!(k.success());
+        let out = run.join().expect("runner");
+        assert!(!out.status.success(), "a killed rank is a failed job");
+        let took = killed.elapsed();
+        assert!(took < Duration::from_secs(10), "the job took {took:?} to end after the kill");
+    });
 }

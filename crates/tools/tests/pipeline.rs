@@ -192,3 +192,76 @@ fn out_folder_keeps_foreign_files() {
     let img = image::open(dir.join("wall.png")).unwrap();
     assert_eq!((img.width(), img.height()), (16, 16));
 }
+
+#[test]
+fn saved_partition_renders_like_the_mesh() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("saved-partition");
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = |n: &str| dir.join(n).to_string_lossy().into_owned();
+    let t = Duration::from_secs(120);
+    let saved = d("parts");
+    let out = tests::mpirun_ok(
+        3,
+        TESSERA,
+        &[
+            "partition",
+            "synthetic:10",
+            "--regions",
+            "1,3",
+            "--json",
+            "--write",
+            &saved,
+        ],
+        t,
+    );
+    let rows: serde_json::Value = serde_json::from_str(&out).expect("partition JSON");
+    assert_eq!(rows["schema"], "tessera.partition/1");
+    assert_eq!(rows["rows"][0]["tets"], 5000);
+    for n in [
+        "partition.json",
+        "partition.pvtu",
+        "piece-0.vtu",
+        "piece-1.vtu",
+        "piece-2.vtu",
+    ] {
+        assert!(dir.join("parts").join(n).is_file(), "{n} missing");
+    }
+    let render = |np: usize, mesh: &str, out: &str| {
+        tests::mpirun_ok(
+            np,
+            TESSERA,
+            &[
+                "render",
+                mesh,
+                "--size",
+                "96x96",
+                "--isosurface",
+                "0.5",
+                "--out",
+                out,
+            ],
+            t,
+        );
+        image::open(PathBuf::from(out).join("wall.png"))
+            .expect("wall.png")
+            .to_rgba8()
+            .into_raw()
+    };
+    let want = render(3, "synthetic:10", &d("orig"));
+    for (np, mesh, out) in [
+        (3, saved.clone(), d("same")),
+        (2, format!("{saved}/partition.pvtu"), d("other")),
+    ] {
+        let got = render(np, &mesh, &out);
+        let max = got
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| a.abs_diff(*b))
+            .max()
+            .unwrap_or(0);
+        assert!(
+            max <= 2,
+            "{np} ranks from {mesh}: max channel error {max}/255"
+        );
+    }
+}

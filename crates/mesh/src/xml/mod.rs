@@ -6,6 +6,7 @@ pub mod cells;
 mod decode;
 mod doc;
 pub mod numeric;
+mod pvtu_write;
 mod reader;
 mod write;
 
@@ -14,4 +15,5 @@ pub use reader::{
     pvtu_pieces, read_pvtu, read_pvtu_share, read_pvtu_share_cells, read_vtp, read_vtu,
     read_vtu_cells,
 };
+pub use pvtu_write::write_pvtu;
 pub use write::{write_vtp, write_vtu, Compression, Encoding};
