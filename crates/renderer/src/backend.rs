@@ -226,6 +226,13 @@ pub struct RenderTimings {
 pub trait Backend {
     /// The name `--backend` selects it by.
     fn name(&self) -> &'static str;
+    /// Level of detail: render at `scale` (0 < scale ≤ 1) of the full resolution and upscale.
+    /// Returns whether this backend supports it (the default: it does not, and renders at full
+    /// resolution).
+    fn set_resolution_scale(&mut self, scale: f32) -> bool {
+        let _ = scale;
+        false
+    }
     /// Renders every tile of `view`.
     fn render(
         &mut self,

@@ -13,7 +13,11 @@ pub const BACKENDS: [(&str, &str); 3] = [
 /// What `auto` picks on this machine: Vulkan on a hardware GPU, else the native CPU backend,
 /// which outruns a software Vulkan device on the same cores.
 pub fn auto_choice() -> &'static str {
-    "cpu-pt"
+    if renderer::vulkan::hardware_gpu_present() {
+        "vulkan"
+    } else {
+        "cpu-pt"
+    }
 }
 
 /// The text `--backend help` prints.

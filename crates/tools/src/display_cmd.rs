@@ -95,7 +95,7 @@ impl FrameState {
             camera,
             lod: v[12] != 0.0,
             status: v[13] != 0.0,
-            preset: v[14].clamp(0.0, 9.0) as u8,
+            preset: v[14].clamp(0.0, 10.0) as u8,
             quit: v[15] != 0.0,
         })
     }
@@ -159,6 +159,7 @@ pub fn run_on(
     let mut frame = 0u64;
     let mut last_frame = Instant::now();
     let mut status_at = 0.0f64;
+    let (mut chosen_preset, mut applied_preset) = (0u8, 0u8);
     loop {
         let t = start.elapsed().as_secs_f64();
         // Input: the controller applies its window's events and the script's.
@@ -170,8 +171,10 @@ pub fn run_on(
                 events.extend(s.due(t));
             }
             for ev in &events {
-                if ctl.apply(ev, t) == Action::Quit {
-                    stop_here = true;
+                match ctl.apply(ev, t) {
+                    Action::Quit => stop_here = true,
+                    Action::Preset(p) => chosen_preset = p + 1,
+                    _ => {}
                 }
             }
         } else if events.contains(&InputEvent::Close) {
@@ -179,9 +182,11 @@ pub fn run_on(
         }
         let mut bytes = FrameState {
             camera: ctl.camera,
-            lod: ctl.lod,
+            // Reduced resolution while the user interacts, when LOD is on.
+            lod: ctl.lod && ctl.use_lod(t),
             status: ctl.status,
-            preset: ctl.preset,
+            // 0: the preset of the options; p + 1: built-in preset p.
+            preset: chosen_preset,
             quit: stop_here,
         }
         .encode();
@@ -193,6 +198,11 @@ pub fn run_on(
             break;
         }
 
+        if state.preset != applied_preset && state.preset > 0 {
+            phase(comm, session.set_preset(usize::from(state.preset - 1)))?;
+            applied_preset = state.preset;
+        }
+        session.set_lod(state.lod);
         let (outs, times) = session.frame(&state.camera)?;
         let shown = match (window.as_mut(), tile) {
             (Some(w), Some(id)) => match outs.iter().find(|o| o.id == id) {

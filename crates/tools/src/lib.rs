@@ -4,6 +4,7 @@
 pub mod backends;
 pub mod cli;
 pub mod demo;
+pub mod display_cmd;
 pub mod job;
 pub mod launch;
 pub mod meshcmd;

@@ -1,7 +1,7 @@
 //! The `tessera` binary: subcommands that wire the crates together.
 
 use clap::Parser;
-use tools::{cli, demo, job, launch, meshcmd, partcmd, render, wall};
+use tools::{cli, demo, display_cmd, job, launch, meshcmd, partcmd, render, wall};
 
 fn main() {
     let cli = cli::Cli::parse();
@@ -33,15 +33,15 @@ fn run(cli: cli::Cli) -> anyhow::Result<()> {
         // Single-process commands run on rank 0 only when started under mpirun.
         return Ok(());
     }
-    let what = match cli.command {
-        Cmd::Info { mesh, input, json } => return meshcmd::info(&mesh, input.q.as_deref(), json),
-        Cmd::Generate { mesh, out, write } => return meshcmd::generate(&mesh, &out, &write),
+    match cli.command {
+        Cmd::Info { mesh, input, json } => meshcmd::info(&mesh, input.q.as_deref(), json),
+        Cmd::Generate { mesh, out, write } => meshcmd::generate(&mesh, &out, &write),
         Cmd::Convert {
             input,
             output,
             inputs,
             write,
-        } => return meshcmd::convert(&input, inputs.q.as_deref(), &output, &write),
+        } => meshcmd::convert(&input, inputs.q.as_deref(), &output, &write),
         Cmd::Partition {
             mesh,
             input,
@@ -49,21 +49,26 @@ fn run(cli: cli::Cli) -> anyhow::Result<()> {
             cut,
             json,
             write,
-        } => {
-            return partcmd::run(
-                &mesh,
-                input.q.as_deref(),
-                &regions,
-                cut,
-                json,
-                write.as_deref(),
-            )
-        }
-        Cmd::Render { mesh, render } => return render::render(&mesh, &render, None),
-        Cmd::Demo { out } => return demo::run(&out),
-        Cmd::Display { .. } => "display",
-        Cmd::View { .. } => "view",
-        Cmd::Wall { command } => return wall::run(&command),
-    };
-    anyhow::bail!("`tessera {what}` is not built yet")
+        } => partcmd::run(
+            &mesh,
+            input.q.as_deref(),
+            &regions,
+            cut,
+            json,
+            write.as_deref(),
+        ),
+        Cmd::Render { mesh, render } => render::render(&mesh, &render, None),
+        Cmd::Demo { out } => demo::run(&out),
+        Cmd::Display {
+            mesh,
+            render,
+            interactive,
+        } => display_cmd::run_display(&mesh, &render, &interactive, false),
+        Cmd::View {
+            mesh,
+            render,
+            interactive,
+        } => display_cmd::run_display(&mesh, &render, &interactive, true),
+        Cmd::Wall { command } => wall::run(&command),
+    }
 }

@@ -385,10 +385,25 @@ impl<'c> Session<'c> {
         &self.wall
     }
 
-    /// Replace the transfer function (the same on every rank).
-    pub fn set_transfer_function(&mut self, tf: renderer::transfer::TransferFunction) {
+    /// Switch to built-in preset `index` of [`renderer::presets::NAMES`], rescaled to the
+    /// current scalar range (the same on every rank).
+    pub fn set_preset(&mut self, index: usize) -> Result<()> {
+        let name = renderer::presets::NAMES
+            .get(index)
+            .ok_or_else(|| anyhow::anyhow!("no preset {index}"))?;
+        let (lo, hi) = self.scene.tf.range();
+        let mut tf = renderer::transfer::TransferFunction::preset(name)?;
+        tf.rescale(lo, hi);
         self.scene.tf = tf;
         self.scene.generation += 1;
+        Ok(())
+    }
+
+    /// Level of detail while the user interacts: half resolution, upscaled. Returns whether the
+    /// backend supports it.
+    pub fn set_lod(&mut self, on: bool) -> bool {
+        self.backend
+            .set_resolution_scale(if on { 0.5 } else { 1.0 })
     }
 
     /// Render and composite one frame seen through `cam`: the display ranks get their tile.

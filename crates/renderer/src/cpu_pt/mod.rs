@@ -169,6 +169,10 @@ fn grid_rect(tile: &Rect, scale: f64) -> GridRect {
 }
 
 impl Backend for CpuPtBackend {
+    fn set_resolution_scale(&mut self, scale: f32) -> bool {
+        CpuPtBackend::set_resolution_scale(self, scale).is_ok()
+    }
+
     fn name(&self) -> &'static str {
         "cpu-pt"
     }

@@ -1,0 +1,245 @@
+//! A GLFW window with a Vulkan surface that shows one RGBA8 image per frame.
+//!
+//! Losing the X connection: Xlib's I/O error handler ends the process (status 1) rather than
+//! returning; under `mpirun` that ends the whole job, so it never hangs. Every GPU wait has a
+//! timeout, so a dead presentation engine gives an error, not a hang.
+
+use crate::error::{DisplayError, VkCtx};
+use crate::input::{InputEvent, Key, MouseButton};
+use crate::vulkan::{self, Gpu};
+use ash::vk;
+use glfw::{GlfwReceiver, WindowEvent};
+use std::sync::Mutex;
+
+/// Where a window goes: fullscreen on a monitor, or windowed at a position (undecorated, for wall
+/// tiles) or wherever the window manager puts it (decorated).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct WindowPlacement {
+    /// Index into the connected monitors; the window takes that monitor's current mode.
+    pub fullscreen_monitor: Option<usize>,
+    /// Top-left corner in screen pixels.
+    pub pos: Option<(i32, i32)>,
+    /// Width and height in pixels (ignored when fullscreen).
+    pub size: (u32, u32),
+}
+
+static LAST_GLFW_ERROR: Mutex<String> = Mutex::new(String::new());
+
+fn last_error() -> String {
+    LAST_GLFW_ERROR
+        .lock()
+        .map(|s| s.clone())
+        .unwrap_or_default()
+}
+
+/// Checks that an X display is named before GLFW tries to open one.
+pub fn check_display_env(display: Option<&std::ffi::OsStr>) -> Result<(), DisplayError> {
+    match display {
+        Some(d) if !d.is_empty() => Ok(()),
+        _ => Err(DisplayError::NoDisplay("DISPLAY is not set".into())),
+    }
+}
+
+/// An open window. Drop closes it.
+pub struct Window {
+    // Field order is drop order: the Vulkan surface goes before the window it belongs to.
+    gpu: Gpu,
+    window: glfw::PWindow,
+    events: GlfwReceiver<(f64, WindowEvent)>,
+    glfw: glfw::Glfw,
+    cursor: Option<(f64, f64)>,
+    held: [bool; 3],
+    close_sent: bool,
+}
+
+impl std::fmt::Debug for Window {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Window")
+            .field("extent", &self.gpu.extent())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Window {
+    /// Opens a window titled `title` at `placement` with a FIFO (vsync) UNORM swapchain.
+    pub fn open(title: &str, placement: WindowPlacement) -> Result<Window, DisplayError> {
+        check_display_env(std::env::var_os("DISPLAY").as_deref())?;
+        let mut glfw = glfw::init(|e, desc| {
+            if let Ok(mut s) = LAST_GLFW_ERROR.lock() {
+                *s = format!("{e:?}: {desc}");
+            }
+        })
+        .map_err(|e| DisplayError::NoDisplay(format!("{e:?}: {}", last_error())))?;
+        if !glfw.vulkan_supported() {
+            return Err(DisplayError::NoVulkan("GLFW found no Vulkan loader".into()));
+        }
+        let exts = glfw.get_required_instance_extensions().ok_or_else(|| {
+            DisplayError::NoVulkan(format!("no surface extensions: {}", last_error()))
+        })?;
+        glfw.window_hint(glfw::WindowHint::ClientApi(glfw::ClientApiHint::NoApi));
+        glfw.window_hint(glfw::WindowHint::Visible(false));
+        glfw.window_hint(glfw::WindowHint::Decorated(placement.pos.is_none()));
+        let (w, h) = (placement.size.0.max(1), placement.size.1.max(1));
+        let created = match placement.fullscreen_monitor {
+            Some(index) => glfw.with_connected_monitors(|g, monitors| {
+                let Some(m) = monitors.get(index) else {
+                    return Err(DisplayError::NoSuchMonitor {
+                        index,
+                        count: monitors.len(),
+                    });
+                };
+                let (mw, mh) = m.get_video_mode().map_or((w, h), |v| (v.width, v.height));
+                Ok(g.create_window(mw, mh, title, glfw::WindowMode::FullScreen(m)))
+            })?,
+            None => glfw.create_window(w, h, title, glfw::WindowMode::Windowed),
+        };
+        let (mut window, events) =
+            created.ok_or_else(|| DisplayError::CreateWindow(last_error()))?;
+        if let Some((x, y)) = placement.pos {
+            window.set_pos(x, y);
+        }
+        window.set_all_polling(true);
+        window.show();
+        let (entry, instance) = vulkan::instance(&exts)?;
+        let mut surface = vk::SurfaceKHR::null();
+        let r = window.create_window_surface(instance.handle(), std::ptr::null(), &mut surface);
+        if r != vk::Result::SUCCESS {
+            // SAFETY: nothing was created from the instance.
+            unsafe { instance.destroy_instance(None) };
+            return Err(r).ctx("glfwCreateWindowSurface");
+        }
+        let gpu = Gpu::new(entry, instance, surface)?;
+        Ok(Window {
+            gpu,
+            window,
+            events,
+            glfw,
+            cursor: None,
+            held: [false; 3],
+            close_sent: false,
+        })
+    }
+
+    /// The framebuffer size in pixels.
+    pub fn size(&self) -> (u32, u32) {
+        let (w, h) = self.window.get_framebuffer_size();
+        (w.max(0) as u32, h.max(0) as u32)
+    }
+
+    /// Uploads `rgba` (`w`×`h`, RGBA8, row 0 at the top) and blits it, scaled to the window if the
+    /// sizes differ, to the next swapchain image. Call [`Window::present`] next (after the swap
+    /// lock barrier).
+    pub fn prepare_frame(&mut self, rgba: &[u8], w: u32, h: u32) -> Result<(), DisplayError> {
+        let fb = self.size();
+        self.gpu.prepare(rgba, w, h, fb)
+    }
+
+    /// Presents the prepared frame (FIFO: vsync where the X server has it).
+    pub fn present(&mut self) -> Result<(), DisplayError> {
+        self.gpu.present()
+    }
+
+    /// `prepare_frame` then `present`, for a window without swap lock.
+    pub fn show(&mut self, rgba: &[u8], w: u32, h: u32) -> Result<(), DisplayError> {
+        self.prepare_frame(rgba, w, h)?;
+        self.present()
+    }
+
+    /// Everything the user did since the last call. A close request yields `Close` once.
+    pub fn poll_events(&mut self) -> Vec<InputEvent> {
+        self.glfw.poll_events();
+        let mut out = Vec::new();
+        let raw: Vec<WindowEvent> = glfw::flush_messages(&self.events).map(|(_, e)| e).collect();
+        for e in raw {
+            if let Some(ev) = self.translate(e) {
+                out.push(ev);
+            }
+        }
+        if self.window.should_close() && !self.close_sent {
+            self.close_sent = true;
+            out.push(InputEvent::Close);
+        }
+        out
+    }
+
+    fn translate(&mut self, e: WindowEvent) -> Option<InputEvent> {
+        match e {
+            WindowEvent::CursorPos(x, y) => {
+                let prev = self.cursor.replace((x, y));
+                let button = [MouseButton::Left, MouseButton::Right, MouseButton::Middle]
+                    .into_iter()
+                    .zip(self.held)
+                    .find_map(|(b, h)| h.then_some(b))?;
+                let (px, py) = prev?;
+                Some(InputEvent::MouseDrag {
+                    button,
+                    dx: x - px,
+                    dy: y - py,
+                })
+            }
+            WindowEvent::MouseButton(b, action, _) => {
+                let slot = match b {
+                    glfw::MouseButton::Button1 => 0,
+                    glfw::MouseButton::Button2 => 1,
+                    glfw::MouseButton::Button3 => 2,
+                    _ => return None,
+                };
+                self.held[slot] = action != glfw::Action::Release;
+                None
+            }
+            WindowEvent::Scroll(_, dy) => Some(InputEvent::Scroll { dy }),
+            WindowEvent::Key(k, _, glfw::Action::Press | glfw::Action::Repeat, _) => {
+                map_key(k).map(InputEvent::Key)
+            }
+            WindowEvent::Close => {
+                self.close_sent = true;
+                Some(InputEvent::Close)
+            }
+            WindowEvent::FramebufferSize(w, h) => {
+                self.gpu.stale = true;
+                Some(InputEvent::Resize {
+                    w: w.max(0) as u32,
+                    h: h.max(0) as u32,
+                })
+            }
+            _ => None,
+        }
+    }
+}
+
+/// GLFW key codes are ASCII for letters and digits; keypad digits map to digits.
+fn map_key(k: glfw::Key) -> Option<Key> {
+    let code = k as i32;
+    match k {
+        glfw::Key::Escape => Some(Key::Escape),
+        glfw::Key::Enter | glfw::Key::KpEnter => Some(Key::Enter),
+        glfw::Key::Space => Some(Key::Space),
+        _ if (65..=90).contains(&code) => char::from_u32((code + 32) as u32).map(Key::Char),
+        _ if (48..=57).contains(&code) => char::from_u32(code as u32).map(Key::Char),
+        _ if (320..=329).contains(&code) => char::from_u32((code - 320 + 48) as u32).map(Key::Char),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn missing_display_names_display_and_xvfb() {
+        let e = check_display_env(None).unwrap_err().to_string();
+        assert!(e.contains("DISPLAY") && e.contains("xvfb-run"), "{e}");
+        assert!(check_display_env(Some(std::ffi::OsStr::new(""))).is_err());
+        assert!(check_display_env(Some(std::ffi::OsStr::new(":3"))).is_ok());
+    }
+
+    #[test]
+    fn keys_map_to_lower_case_chars() {
+        assert_eq!(map_key(glfw::Key::Q), Some(Key::Char('q')));
+        assert_eq!(map_key(glfw::Key::A), Some(Key::Char('a')));
+        assert_eq!(map_key(glfw::Key::Num7), Some(Key::Char('7')));
+        assert_eq!(map_key(glfw::Key::Kp3), Some(Key::Char('3')));
+        assert_eq!(map_key(glfw::Key::Escape), Some(Key::Escape));
+        assert_eq!(map_key(glfw::Key::F1), None);
+    }
+}

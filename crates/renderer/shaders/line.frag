@@ -1,0 +1,11 @@
+#version 450
+// Opaque lines: unlit per-vertex colour.
+
+layout(location = 0) in vec3 eye_pos;
+layout(location = 1) in vec3 color;
+
+layout(location = 0) out vec4 out_color;
+
+void main() {
+    out_color = vec4(color, 1.0);
+}
