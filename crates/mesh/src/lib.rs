@@ -11,7 +11,7 @@ pub mod plot3d;
 pub mod read;
 pub mod synthetic;
 pub mod tetra;
-pub mod xml;
 mod types;
+pub mod xml;
 
 pub use types::*;

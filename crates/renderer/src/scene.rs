@@ -140,7 +140,11 @@ mod tests {
         let mut s = ok;
         s.opaque = crate::reference::scenes::square_at_z(0.0, [0.0; 2], [1.0; 2], [1.0; 3]);
         s.opaque.triangles[1][1] = 7;
-        assert!(s.validate().unwrap_err().to_string().contains("opaque triangle 1"));
+        assert!(s
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("opaque triangle 1"));
         assert_eq!(shade([1.0, 0.5, 0.0], -1.0), [1.0, 0.5, 0.0]);
         assert_eq!(shade([1.0, 0.5, 0.0], 0.0), [AMBIENT, 0.5 * AMBIENT, 0.0]);
     }

@@ -26,7 +26,9 @@ pub fn mpirun(np: usize, program: &str, args: &[&str], timeout: Duration) -> Out
         .env("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
         .env("OMPI_MCA_mpi_yield_when_idle", "1")
         .stdin(Stdio::null());
-    let out = cmd.output().unwrap_or_else(|e| panic!("cannot start mpirun: {e}"));
+    let out = cmd
+        .output()
+        .unwrap_or_else(|e| panic!("cannot start mpirun: {e}"));
     if out.status.code() == Some(124) || out.status.code() == Some(137) {
         panic!(
             "mpirun -np {np} {program} {args:?} timed out after {secs} s\nstdout:\n{}\nstderr:\n{}",

@@ -11,9 +11,9 @@ mod reader;
 mod write;
 
 pub use cells::Cells;
+pub use pvtu_write::write_pvtu;
 pub use reader::{
     pvtu_pieces, read_pvtu, read_pvtu_share, read_pvtu_share_cells, read_vtp, read_vtu,
     read_vtu_cells,
 };
-pub use pvtu_write::write_pvtu;
 pub use write::{write_vtp, write_vtu, Compression, Encoding};
