@@ -26,10 +26,14 @@ pub fn mpirun(np: usize, program: &str, args: &[&str], timeout: Duration) -> Out
         .env("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
         .env("OMPI_MCA_mpi_yield_when_idle", "1")
         .stdin(Stdio::null());
+    let started = std::time::Instant::now();
     let out = cmd
         .output()
         .unwrap_or_else(|e| panic!("cannot start mpirun: {e}"));
-    if out.status.code() == Some(124) || out.status.code() == Some(137) {
+    // 124/137 are `timeout`'s codes, but a job whose rank was killed also exits 137: only a
+    // run that lasted the whole limit timed out.
+    let limit_reached = started.elapsed() >= Duration::from_secs(timeout.as_secs().max(1));
+    if matches!(out.status.code(), Some(124) | Some(137)) && limit_reached {
         panic!(
             "mpirun -np {np} {program} {args:?} timed out after {secs} s\nstdout:\n{}\nstderr:\n{}",
             String::from_utf8_lossy(&out.stdout),
