@@ -48,6 +48,18 @@ pub struct Case {
     /// A reference figure to set beside it (paper, ParaView, a bound), with where it is from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference: Option<Reference>,
+    /// Further figures to compare with (e.g. a second bound).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub also: Vec<Reference>,
+    /// The suite's section: "baseline", "table1", "partition_time", "render", "composite", "read".
+    #[serde(default)]
+    pub kind: String,
+    /// The case's parameters (data set, ranks, regions, ...), for plots and tables.
+    #[serde(default, skip_serializing_if = "serde_json::Map::is_empty")]
+    pub params: serde_json::Map<String, serde_json::Value>,
+    /// Why the case has no figures: its command failed (full suite only; `--quick` stops).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
 }
 
 /// A figure to compare with.
@@ -78,7 +90,50 @@ impl Case {
             max: sorted.last().copied().unwrap_or(f64::NAN),
             runs,
             reference: None,
+            also: Vec::new(),
+            kind: String::new(),
+            params: serde_json::Map::new(),
+            error: None,
         }
+    }
+
+    /// A case whose measurement failed with `error`.
+    pub fn failed(name: impl Into<String>, unit: impl Into<String>, error: String) -> Case {
+        Case {
+            error: Some(error),
+            ..Case::from_runs(name, unit, Vec::new())
+        }
+    }
+
+    /// Put the case in section `kind`.
+    pub fn kind(mut self, kind: &str) -> Case {
+        self.kind = kind.into();
+        self
+    }
+
+    /// Set parameter `key`.
+    pub fn param(mut self, key: &str, value: impl Into<serde_json::Value>) -> Case {
+        self.params.insert(key.into(), value.into());
+        self
+    }
+
+    /// The string parameter `key`, if set.
+    pub fn param_str(&self, key: &str) -> Option<&str> {
+        self.params.get(key).and_then(|v| v.as_str())
+    }
+
+    /// The numeric parameter `key`, if set.
+    pub fn param_f64(&self, key: &str) -> Option<f64> {
+        self.params.get(key).and_then(|v| v.as_f64())
+    }
+
+    /// Add a further figure to compare with.
+    pub fn with_also(mut self, value: f64, source: impl Into<String>) -> Case {
+        self.also.push(Reference {
+            value,
+            source: source.into(),
+        });
+        self
     }
 
     pub fn with_reference(mut self, value: f64, source: impl Into<String>) -> Case {
@@ -147,9 +202,17 @@ fn memcpy_case(quick: bool) -> Result<Case> {
     ))
 }
 
+/// Where the binaries the suite launches are: `$TESSERA_BENCH_BIN_DIR` if set (to bench
+/// another build; nothing is built then), else `target/release`.
+pub fn bin_dir(root: &Path) -> PathBuf {
+    std::env::var_os("TESSERA_BENCH_BIN_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("target/release"))
+}
+
 /// Run `tessera ARGS` (release build) under mpirun on `np` ranks; returns stdout.
 pub fn tessera(root: &Path, np: usize, args: &[&str]) -> Result<String> {
-    let bin = root.join("target/release/tessera");
+    let bin = bin_dir(root).join("tessera");
     let mut cmd = if np == 1 {
         Command::new(&bin)
     } else {
@@ -166,21 +229,61 @@ pub fn tessera(root: &Path, np: usize, args: &[&str]) -> Result<String> {
         bail!(
             "tessera {} on {np} ranks failed: {}",
             args.join(" "),
-            String::from_utf8_lossy(&out.stderr).trim()
+            stderr_gist(&out.stderr)
         );
     }
     Ok(String::from_utf8_lossy(&out.stdout).into_owned())
 }
 
+/// A failed command's stderr without mpirun's boxed boilerplate.
+pub fn stderr_gist(stderr: &[u8]) -> String {
+    let text = String::from_utf8_lossy(stderr);
+    let lines: Vec<&str> = text
+        .lines()
+        .take_while(|l| !l.starts_with("-----"))
+        .filter(|l| !l.trim().is_empty())
+        .collect();
+    lines.join("\n")
+}
+
+/// Build the release binaries the suite launches.
+fn build_release() -> Result<()> {
+    crate::run(Command::new("cargo").args([
+        "build",
+        "--release",
+        "--quiet",
+        "-p",
+        "tools",
+        "-p",
+        "tests",
+        "--bin",
+        "tessera",
+        "--bin",
+        "composite_bench",
+    ]))
+}
+
 /// Run the whole suite (or its quick variant), write the results and regenerate BENCHMARKS.md.
+/// `--quick` fails when any case failed; the full suite records failures and goes on.
 pub fn run_suite(root: &Path, quick: bool) -> Result<()> {
+    if std::env::var_os("TESSERA_BENCH_BIN_DIR").is_none() {
+        build_release()?;
+    }
     let started_unix = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
         .unwrap_or(0);
-    let mut cases = vec![memcpy_case(quick)?];
-    cases.extend(crate::bench_cases::all(root, quick)?);
+    let t0 = Instant::now();
+    let memcpy = memcpy_case(quick)?.kind("baseline");
+    let mut cases = vec![memcpy.clone()];
+    cases.extend(crate::bench_cases::all(root, quick, memcpy.median)?);
     let suite = if quick { "quick" } else { "full" };
+    let plots = if quick {
+        root.join("bench/tmp/quick-plots")
+    } else {
+        root.join("bench/plots")
+    };
+    let plotted = crate::plots::draw_all(root, &cases, &plots);
     let result = SuiteResult {
         schema: SCHEMA.into(),
         suite: suite.into(),
@@ -196,9 +299,44 @@ pub fn run_suite(root: &Path, quick: bool) -> Result<()> {
     if !quick {
         write_markdown(root)?;
     }
-    eprintln!("bench: {} cases -> {}", result.cases.len(), path.display());
+    let failed: Vec<&Case> = result.cases.iter().filter(|c| c.error.is_some()).collect();
+    eprintln!(
+        "bench: {} cases ({} failed) in {:.0} s -> {}",
+        result.cases.len(),
+        failed.len(),
+        t0.elapsed().as_secs_f64(),
+        path.display()
+    );
+    if let Err(e) = plotted {
+        if quick {
+            return Err(e.context("drawing the plots"));
+        }
+        eprintln!("bench: plots: {e:#}");
+    }
+    if quick && !failed.is_empty() {
+        let list: Vec<String> = failed
+            .iter()
+            .map(|c| format!("{}: {}", c.name, c.error.as_deref().unwrap_or("")))
+            .collect();
+        bail!(
+            "{} benchmark case(s) failed:\n{}",
+            failed.len(),
+            list.join("\n")
+        );
+    }
     Ok(())
 }
+
+/// The sections of BENCHMARKS.md: kind, title, what it shows, plots.
+const SECTIONS: [(&str, &str, &str, &[&str]); 7] = [
+    ("baseline", "Baselines", "Measured in the same run; other figures are divided by these.", &[]),
+    ("table1", "Table 1: tets after kd-tree splitting", "Tets summed over regions for each region count and cut rule, beside the paper's Table 1; ratio = Tessera / paper.", &["table1.png"]),
+    ("partition_time", "Partition time (Figure 10)", "Centroids to clipped, exchanged pieces, P ranks cutting P regions; reference: ParaView 5.11 RedistributeDataSet with split cells on this machine; ratio below 1 is faster.", &["partition_time.png"]),
+    ("render", "Rendering rate (Figures 11 and 12)", "Whole frames after a warm-up frame, the camera turning; reference: ParaView 5.11 projected tetrahedra on llvmpipe on this machine; for tets/s a ratio above 1 is faster.", &["render_rate.png"]),
+    ("render_breakdown", "Renderer breakdown", "Per-frame render (slowest rank) and composite times and bytes sent, from `tessera render --stats`.", &[]),
+    ("composite", "Compositing", "`composite_bench` under mpirun, over mode, RGBA32F; bytes beside (P-1)(1+1/P)Nb (and (P-1)Nb) times the active share; time beside the blend traffic at the measured copy bandwidth of all cores.", &["composite.png"]),
+    ("read", "Reading", "`tessera info` wall time per file size (process start included); reference: the memory copy, and for zlib files flate2's decompression rate, both in this run.", &[]),
+];
 
 /// Regenerate BENCHMARKS.md from the full suite's results.
 fn write_markdown(root: &Path) -> Result<()> {
@@ -211,29 +349,102 @@ fn write_markdown(root: &Path) -> Result<()> {
         "Machine: {} cores, {:.1} GiB, {}. Each figure: median of the timed runs after a warm-up, with min and max.\n\n",
         r.machine.cores, r.machine.memory_gib, r.machine.cpu
     ));
-    md.push_str("| case | unit | median | min | max | runs | reference | ratio |\n|---|---|---|---|---|---|---|---|\n");
-    for c in &r.cases {
-        let (rf, ratio) = match &c.reference {
-            Some(rf) => (
-                format!("{} ({})", fmt(rf.value), rf.source),
-                format!("{:.2}", c.median / rf.value),
-            ),
-            None => ("".into(), "".into()),
-        };
-        md.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
-            c.name,
-            c.unit,
-            fmt(c.median),
-            fmt(c.min),
-            fmt(c.max),
-            c.runs.len(),
-            rf,
-            ratio
-        ));
+    for (kind, title, about, plots) in SECTIONS {
+        let cases: Vec<&Case> = r.cases.iter().filter(|c| c.kind == kind).collect();
+        if cases.is_empty() {
+            continue;
+        }
+        md.push_str(&format!("## {title}\n\n{about}\n\n"));
+        for p in plots {
+            md.push_str(&format!("![{p}](bench/plots/{p})\n\n"));
+        }
+        if kind == "table1" {
+            md.push_str(&table1_grid(&cases));
+        }
+        md.push_str("| case | unit | median | min | max | runs | reference | ratio |\n|---|---|---|---|---|---|---|---|\n");
+        for c in cases {
+            if let Some(e) = &c.error {
+                md.push_str(&format!(
+                    "| {} | | error: {} | | | | | |\n",
+                    c.name,
+                    e.replace('|', "/").replace('\n', " ")
+                ));
+                continue;
+            }
+            let refs: Vec<&Reference> = c.reference.iter().chain(&c.also).collect();
+            let rf: Vec<String> = refs
+                .iter()
+                .map(|rf| format!("{} ({})", fmt(rf.value), rf.source))
+                .collect();
+            let ratio: Vec<String> = refs
+                .iter()
+                .map(|rf| format!("{:.2}", c.median / rf.value))
+                .collect();
+            md.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                c.name,
+                c.unit,
+                fmt(c.median),
+                fmt(c.min),
+                fmt(c.max),
+                c.runs.len(),
+                rf.join("; "),
+                ratio.join("; ")
+            ));
+        }
+        md.push('\n');
     }
     std::fs::write(root.join("BENCHMARKS.md"), md)?;
     Ok(())
+}
+
+/// Table 1 as the paper lays it out: one row per data set and cut rule, "tets (ratio)" cells.
+fn table1_grid(cases: &[&Case]) -> String {
+    let mut rows: Vec<(String, Vec<(i64, String)>)> = Vec::new();
+    for c in cases.iter().filter(|c| c.error.is_none()) {
+        let (Some(d), Some(cut), Some(n)) = (
+            c.param_str("data"),
+            c.param_str("cut"),
+            c.param_f64("regions"),
+        ) else {
+            continue;
+        };
+        let key = format!("{d} ({cut})");
+        let cell = match &c.reference {
+            Some(rf) => format!("{} ({:.3})", fmt(c.median), c.median / rf.value),
+            None => fmt(c.median),
+        };
+        match rows.iter_mut().find(|r| r.0 == key) {
+            Some(r) => r.1.push((n as i64, cell)),
+            None => rows.push((key, vec![(n as i64, cell)])),
+        }
+    }
+    let mut cols: Vec<i64> = rows.iter().flat_map(|r| r.1.iter().map(|c| c.0)).collect();
+    cols.sort_unstable();
+    cols.dedup();
+    let mut md = format!(
+        "| data set (cut) | {} |\n|---|{}\n",
+        cols.iter()
+            .map(|n| n.to_string())
+            .collect::<Vec<_>>()
+            .join(" | "),
+        "---|".repeat(cols.len())
+    );
+    for (key, cells) in rows {
+        let line: Vec<String> = cols
+            .iter()
+            .map(|n| {
+                cells
+                    .iter()
+                    .find(|c| c.0 == *n)
+                    .map(|c| c.1.clone())
+                    .unwrap_or_default()
+            })
+            .collect();
+        md.push_str(&format!("| {key} | {} |\n", line.join(" | ")));
+    }
+    md.push('\n');
+    md
 }
 
 fn fmt(v: f64) -> String {

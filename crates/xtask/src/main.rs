@@ -2,6 +2,11 @@
 
 mod bench;
 mod bench_cases;
+mod bench_composite;
+mod bench_partition;
+mod bench_read;
+mod bench_render;
+mod plots;
 mod setup;
 
 use anyhow::{bail, Context, Result};
