@@ -11,11 +11,26 @@ use comm::Communicator;
 #[error("{0}")]
 pub struct Collective(pub PhaseError);
 
-/// Initialise MPI (a singleton without mpirun) and make a panic abort the whole job.
+/// Initialise MPI (a singleton without mpirun) and make a panic abort the whole job. Each
+/// rank's thread pool gets its share of the host's cores (cores / ranks on this host), so
+/// several ranks on one node do not oversubscribe it.
 pub fn start_mpi() -> Result<MpiComm> {
     let comm = MpiComm::init().map_err(|e| anyhow::anyhow!("cannot start MPI: {e}"))?;
     comm::phase::install_panic_abort(comm.rank());
+    let threads = threads_per_rank(crate::launch::env_local_size());
+    // An already-built global pool (a second call in one process) keeps its size.
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global();
     Ok(comm)
+}
+
+/// This host's cores divided among its `local_ranks` ranks, at least one each.
+pub fn threads_per_rank(local_ranks: usize) -> usize {
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    (cores / local_ranks.max(1)).max(1)
 }
 
 /// End a phase: every rank's `local` result is checked collectively; on any failure every

@@ -1,5 +1,5 @@
-//! How this process was started: its MPI rank from the launcher's environment (before MPI is
-//! initialised), for commands that run on rank 0 only.
+//! How this process was started: its MPI rank and the ranks on its host, from the launcher's
+//! environment (before MPI is initialised).
 
 /// The rank the MPI launcher gave this process (Open MPI, MPICH/PMI, Slurm), 0 without one.
 pub fn env_rank() -> usize {
@@ -12,4 +12,18 @@ pub fn env_rank() -> usize {
     .iter()
     .find_map(|k| std::env::var(k).ok()?.parse().ok())
     .unwrap_or(0)
+}
+
+/// How many ranks of this job the launcher put on this host (Open MPI, MPICH/PMI, Slurm); 1
+/// without a launcher.
+pub fn env_local_size() -> usize {
+    [
+        "OMPI_COMM_WORLD_LOCAL_SIZE",
+        "MPI_LOCALNRANKS",
+        "SLURM_NTASKS_PER_NODE",
+    ]
+    .iter()
+    .find_map(|k| std::env::var(k).ok()?.parse().ok())
+    .filter(|&n: &usize| n > 0)
+    .unwrap_or(1)
 }
