@@ -14,6 +14,7 @@ pub const PACKAGES: &[&str] = &[
     "libglfw3-dev",
     "xvfb",
     "x11-apps",
+    "x11-utils",
     "imagemagick",
     "chromium",
     "fonts-dejavu-core",
