@@ -28,7 +28,7 @@ pub fn run_display(
         bail!("`tessera view` shows one window of --size; use `tessera display` for --wall");
     }
     if i.panel || i.panel_addr.is_some() {
-        bail!("--panel is not available in this build of `tessera display`");
+        bail!("--panel: the browser control panel is not built yet");
     }
     let comm = crate::job::start_mpi()?;
     run_on(&comm, mesh, a, i)
