@@ -55,3 +55,18 @@ pub fn mpirun_ok(np: usize, program: &str, args: &[&str], timeout: Duration) -> 
     );
     stdout
 }
+
+/// Start MPI for a self-checking program and make a panic abort the whole job; `None` (after
+/// printing the error) when MPI cannot start.
+pub fn init_world() -> Option<comm::mpi_comm::MpiComm> {
+    match comm::mpi_comm::MpiComm::init() {
+        Ok(w) => {
+            comm::phase::install_panic_abort(comm::Communicator::rank(&w));
+            Some(w)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            None
+        }
+    }
+}

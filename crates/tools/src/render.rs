@@ -228,9 +228,10 @@ impl<'c> Session<'c> {
         // A saved partition for this many ranks loads as it is; anything else is read and
         // partitioned.
         use crate::saved::Saved;
-        let (saved, saved_cells) = match crate::saved::saved_dir(mesh_arg) {
+        let saved_dir = crate::saved::saved_dir(mesh_arg);
+        let (saved, saved_cells) = match &saved_dir {
             Some(dir) => {
-                let loaded = crate::saved::load(comm, &dir).and_then(|l| match l {
+                let loaded = crate::saved::load(comm, dir).and_then(|l| match l {
                     Saved::Piece(..) if !a.surface.is_empty() => bail!("--surface cannot be combined with a saved partition yet: render the original mesh"),
                     Saved::Piece(m, tree) => Ok((Some((setup::select_scalar(m, &spec, mesh_arg)?, tree)), None)),
                     Saved::Other { source_cells } => Ok((None, Some(source_cells))),
@@ -240,7 +241,7 @@ impl<'c> Session<'c> {
             None => (None, None),
         };
         // Read a saved partition's .pvtu when it was saved for another rank count.
-        let mesh_arg = &match (&saved_cells, crate::saved::saved_dir(mesh_arg)) {
+        let mesh_arg = &match (&saved_cells, &saved_dir) {
             (Some(_), Some(dir)) => dir.join("partition.pvtu").to_string_lossy().into_owned(),
             _ => mesh_arg.to_string(),
         };

@@ -6,19 +6,13 @@
 
 use std::process::ExitCode;
 
-use comm::mpi_comm::MpiComm;
 use comm::selftest::BODIES;
 use comm::Communicator;
 
 fn main() -> ExitCode {
-    let world = match MpiComm::init() {
-        Ok(w) => w,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::FAILURE;
-        }
+    let Some(world) = tests::init_world() else {
+        return ExitCode::FAILURE;
     };
-    comm::phase::install_panic_abort(world.rank());
     let (rank, size) = (world.rank(), world.size());
     for &(name, body) in BODIES {
         if let Err(e) = body(&world) {

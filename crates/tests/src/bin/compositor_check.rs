@@ -6,19 +6,13 @@
 
 use std::process::ExitCode;
 
-use comm::mpi_comm::MpiComm;
 use comm::{Communicator, ReduceOp};
 use compositor::check::{edge_cases, odd_size_cases, run_cases, strategy_cases, Shape};
 
 fn main() -> ExitCode {
-    let world = match MpiComm::init() {
-        Ok(w) => w,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::FAILURE;
-        }
+    let Some(world) = tests::init_world() else {
+        return ExitCode::FAILURE;
     };
-    comm::phase::install_panic_abort(world.rank());
     let (rank, p) = (world.rank(), world.size());
     let mut cases = strategy_cases(
         p,

@@ -11,7 +11,6 @@
 
 use std::process::ExitCode;
 
-use comm::mpi_comm::MpiComm;
 use comm::Communicator;
 use geom::DVec3;
 use mesh::{Surface, TetMesh};
@@ -170,14 +169,9 @@ fn nan_case(world: &dyn Communicator) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    let world = match MpiComm::init() {
-        Ok(w) => w,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::FAILURE;
-        }
+    let Some(world) = tests::init_world() else {
+        return ExitCode::FAILURE;
     };
-    comm::phase::install_panic_abort(world.rank());
     let (rank, size) = (world.rank(), world.size());
     let me = match world.split(Some(rank as u32), 0) {
         Ok(Some(c)) => c,
