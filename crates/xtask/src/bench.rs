@@ -265,7 +265,16 @@ fn build_release() -> Result<()> {
 
 /// Run the whole suite (or its quick variant), write the results and regenerate BENCHMARKS.md.
 /// `--quick` fails when any case failed; the full suite records failures and goes on.
-pub fn run_suite(root: &Path, quick: bool) -> Result<()> {
+/// A non-empty `only` runs just those section kinds and writes bench/tmp/only.json instead.
+pub fn run_suite(root: &Path, quick: bool, only: &[String]) -> Result<()> {
+    for k in only {
+        if !crate::bench_cases::KINDS.contains(&k.as_str()) {
+            bail!(
+                "--only {k}: no such section (one of {})",
+                crate::bench_cases::KINDS.join(", ")
+            );
+        }
+    }
     if std::env::var_os("TESSERA_BENCH_BIN_DIR").is_none() {
         build_release()?;
     }
@@ -276,9 +285,16 @@ pub fn run_suite(root: &Path, quick: bool) -> Result<()> {
     let t0 = Instant::now();
     let memcpy = memcpy_case(quick)?.kind("baseline");
     let mut cases = vec![memcpy.clone()];
-    cases.extend(crate::bench_cases::all(root, quick, memcpy.median)?);
-    let suite = if quick { "quick" } else { "full" };
-    let plots = if quick {
+    cases.extend(crate::bench_cases::all(root, quick, memcpy.median, only)?);
+    let partial = !only.is_empty();
+    let suite = match (partial, quick) {
+        (true, _) => "only",
+        (false, true) => "quick",
+        (false, false) => "full",
+    };
+    let plots = if partial {
+        root.join("bench/tmp/only-plots")
+    } else if quick {
         root.join("bench/tmp/quick-plots")
     } else {
         root.join("bench/plots")
@@ -292,11 +308,15 @@ pub fn run_suite(root: &Path, quick: bool) -> Result<()> {
         started_unix,
         cases,
     };
-    let dir = root.join("bench/results");
+    let dir = root.join(if partial {
+        "bench/tmp"
+    } else {
+        "bench/results"
+    });
     std::fs::create_dir_all(&dir)?;
     let path = dir.join(format!("{suite}.json"));
     std::fs::write(&path, serde_json::to_string_pretty(&result)?)?;
-    if !quick {
+    if !quick && !partial {
         write_markdown(root)?;
     }
     let failed: Vec<&Case> = result.cases.iter().filter(|c| c.error.is_some()).collect();

@@ -95,14 +95,33 @@ pub fn attempt(out: &mut Vec<Case>, kind: &str, name: &str, f: impl FnOnce() -> 
     }
 }
 
-/// Every case of the suite, in order; `memcpy_gbs` is the memory-copy baseline of this run.
-pub fn all(root: &Path, quick: bool, memcpy_gbs: f64) -> Result<Vec<Case>> {
+/// The section kinds `--only` accepts, in the suite's order (`render` includes its breakdown).
+pub const KINDS: [&str; 7] = [
+    "table1",
+    "partition_time",
+    "render",
+    "accuracy",
+    "composite",
+    "display",
+    "read",
+];
+
+/// Every case of the suite, in order; `memcpy_gbs` is the memory-copy baseline of this run;
+/// a non-empty `only` keeps just those kinds.
+pub fn all(root: &Path, quick: bool, memcpy_gbs: f64, only: &[String]) -> Result<Vec<Case>> {
     std::fs::create_dir_all(root.join("bench/tmp"))?;
+    let wanted = |k: &str| only.is_empty() || only.iter().any(|o| o == k);
     let mut out = Vec::new();
-    crate::bench_partition::table1(root, quick, &mut out);
-    crate::bench_partition::partition_time(root, quick, &mut out);
-    crate::bench_render::render(root, quick, &mut out);
-    crate::bench_composite::composite(root, quick, &mut out);
-    crate::bench_read::read(root, quick, memcpy_gbs, &mut out);
+    for kind in KINDS.into_iter().filter(|k| wanted(k)) {
+        match kind {
+            "table1" => crate::bench_partition::table1(root, quick, &mut out),
+            "partition_time" => crate::bench_partition::partition_time(root, quick, &mut out),
+            "render" => crate::bench_render::render(root, quick, &mut out),
+            "accuracy" => crate::bench_accuracy::accuracy(root, quick, &mut out),
+            "composite" => crate::bench_composite::composite(root, quick, &mut out),
+            "display" => crate::bench_display::display(root, quick, &mut out),
+            _ => crate::bench_read::read(root, quick, memcpy_gbs, &mut out),
+        }
+    }
     Ok(out)
 }

@@ -1,8 +1,11 @@
 //! `cargo xtask`: set-up of the machine, the demo, the whole test suite and the benchmarks.
 
 mod bench;
+mod bench_accuracy;
 mod bench_cases;
 mod bench_composite;
+mod bench_display;
+mod bench_paraview;
 mod bench_partition;
 mod bench_read;
 mod bench_render;
@@ -36,6 +39,11 @@ enum Task {
         /// The smoke-test variant (under a minute; fails on errors only).
         #[arg(long)]
         quick: bool,
+        /// Run only these sections (comma-separated kinds: table1, partition_time, render,
+        /// composite, read, accuracy, display); results go to bench/tmp/only.json and
+        /// bench/results is left alone.
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
     },
     /// Only install the Debian packages the project needs.
     Setup,
@@ -61,7 +69,7 @@ fn main() -> Result<()> {
             setup::ensure_packages()?;
             test()
         }
-        Task::Bench { quick } => bench::run_suite(&root, quick),
+        Task::Bench { quick, only } => bench::run_suite(&root, quick, &only),
     }
 }
 
@@ -94,7 +102,7 @@ fn test() -> Result<()> {
     } else {
         run(Command::new("cargo").args(["test", "--workspace", "--no-fail-fast"]))?;
     }
-    bench::run_suite(&workspace_root(), true)
+    bench::run_suite(&workspace_root(), true, &[])
 }
 
 /// `mpirun -np n` with the settings a single host needs (root allowed, oversubscription,
