@@ -265,8 +265,9 @@ fn build_release() -> Result<()> {
 
 /// Run the whole suite (or its quick variant), write the results and regenerate BENCHMARKS.md.
 /// `--quick` fails when any case failed; the full suite records failures and goes on.
-/// A non-empty `only` runs just those section kinds and writes bench/tmp/only.json instead.
-pub fn run_suite(root: &Path, quick: bool, only: &[String]) -> Result<()> {
+/// A non-empty `only` runs just those section kinds and writes bench/tmp/only.json instead;
+/// `merge` then puts them into bench/results/full.json in place of the old ones.
+pub fn run_suite(root: &Path, quick: bool, only: &[String], merge: bool) -> Result<()> {
     for k in only {
         if !crate::bench_cases::KINDS.contains(&k.as_str()) {
             bail!(
@@ -316,7 +317,11 @@ pub fn run_suite(root: &Path, quick: bool, only: &[String]) -> Result<()> {
     std::fs::create_dir_all(&dir)?;
     let path = dir.join(format!("{suite}.json"));
     std::fs::write(&path, serde_json::to_string_pretty(&result)?)?;
-    if !quick && !partial {
+    if merge && !quick {
+        merge_into_full(root, &result.cases)?;
+        crate::plots::draw_all(root, &load_full(root)?.cases, &root.join("bench/plots"))?;
+    }
+    if !quick && (!partial || merge) {
         write_markdown(root)?;
     }
     let failed: Vec<&Case> = result.cases.iter().filter(|c| c.error.is_some()).collect();
@@ -348,21 +353,42 @@ pub fn run_suite(root: &Path, quick: bool, only: &[String]) -> Result<()> {
 }
 
 /// The sections of BENCHMARKS.md: kind, title, what it shows, plots.
-const SECTIONS: [(&str, &str, &str, &[&str]); 7] = [
+const SECTIONS: [(&str, &str, &str, &[&str]); 9] = [
     ("baseline", "Baselines", "Measured in the same run; other figures are divided by these.", &[]),
     ("table1", "Table 1: tets after kd-tree splitting", "Tets summed over regions for each region count and cut rule, beside the paper's Table 1; ratio = Tessera / paper.", &["table1.png"]),
     ("partition_time", "Partition time (Figure 10)", "Centroids to clipped, exchanged pieces, P ranks cutting P regions; reference: ParaView 5.11 RedistributeDataSet with split cells on this machine; ratio below 1 is faster.", &["partition_time.png"]),
     ("render", "Rendering rate (Figures 11 and 12)", "Whole frames after a warm-up frame, the camera turning; reference: ParaView 5.11 projected tetrahedra on llvmpipe on this machine; for tets/s a ratio above 1 is faster.", &["render_rate.png"]),
     ("render_breakdown", "Renderer breakdown", "Per-frame render (slowest rank) and composite times and bytes sent, from `tessera render --stats`.", &[]),
+    ("accuracy", "Accuracy against the CPU reference", "800x800 RGBA8 images of the default backend against `--backend reference` (one ray per pixel, integrated to convergence), per data set and transfer function; goal: PSNR at least 40 dB and max channel error at most 8/255.", &[]),
     ("composite", "Compositing", "`composite_bench` under mpirun, over mode, RGBA32F; bytes beside (P-1)(1+1/P)Nb (and (P-1)Nb) times the active share; time beside the blend traffic at the measured copy bandwidth of all cores.", &["composite.png"]),
+    ("display", "Interactive display", "`tessera display` under Xvfb on a 2x2 wall of 640x360 tiles, 4 ranks, a scripted drag with level of detail on; goal: at least 10 frames/s while interacting.", &[]),
     ("read", "Reading", "`tessera info` wall time per file size (process start included); reference: the memory copy, and for zlib files flate2's decompression rate, both in this run.", &[]),
 ];
 
+/// The full suite's committed results.
+fn load_full(root: &Path) -> Result<SuiteResult> {
+    let path: PathBuf = root.join("bench/results/full.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: not a {SCHEMA} file", path.display()))
+}
+
+/// Replace, in bench/results/full.json, every case of the kinds in `fresh` (but the baseline)
+/// by the fresh ones.
+fn merge_into_full(root: &Path, fresh: &[Case]) -> Result<()> {
+    let mut full = load_full(root)?;
+    let fresh: Vec<&Case> = fresh.iter().filter(|c| c.kind != "baseline").collect();
+    let kinds: Vec<&str> = fresh.iter().map(|c| c.kind.as_str()).collect();
+    full.cases.retain(|c| !kinds.contains(&c.kind.as_str()));
+    full.cases.extend(fresh.into_iter().cloned());
+    let path = root.join("bench/results/full.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&full)?)?;
+    Ok(())
+}
+
 /// Regenerate BENCHMARKS.md from the full suite's results.
 fn write_markdown(root: &Path) -> Result<()> {
-    let path: PathBuf = root.join("bench/results/full.json");
-    let r: SuiteResult = serde_json::from_str(&std::fs::read_to_string(&path)?)
-        .with_context(|| format!("{}: not a {SCHEMA} file", path.display()))?;
+    let r = load_full(root)?;
     let mut md = String::new();
     md.push_str("# Benchmarks\n\nGenerated by `cargo xtask bench` from `bench/results/full.json`; do not edit by hand.\n\n");
     md.push_str(&format!(

@@ -44,6 +44,10 @@ enum Task {
         /// bench/results is left alone.
         #[arg(long, value_delimiter = ',')]
         only: Vec<String>,
+        /// With --only: replace those sections' cases in bench/results/full.json and regenerate
+        /// BENCHMARKS.md and the plots from the merged results.
+        #[arg(long, requires = "only")]
+        merge: bool,
     },
     /// Only install the Debian packages the project needs.
     Setup,
@@ -69,7 +73,7 @@ fn main() -> Result<()> {
             setup::ensure_packages()?;
             test()
         }
-        Task::Bench { quick, only } => bench::run_suite(&root, quick, &only),
+        Task::Bench { quick, only, merge } => bench::run_suite(&root, quick, &only, merge),
     }
 }
 
@@ -102,7 +106,7 @@ fn test() -> Result<()> {
     } else {
         run(Command::new("cargo").args(["test", "--workspace", "--no-fail-fast"]))?;
     }
-    bench::run_suite(&workspace_root(), true, &[])
+    bench::run_suite(&workspace_root(), true, &[], false)
 }
 
 /// `mpirun -np n` with the settings a single host needs (root allowed, oversubscription,
