@@ -2,9 +2,9 @@
 //! tessera.info/1 JSON, round trips through every .vtu encoding, and one-line errors.
 
 use std::path::PathBuf;
-use std::process::Command;
 
-const TESSERA: &str = env!("CARGO_BIN_EXE_tessera");
+mod common;
+use common::run;
 
 fn data(rel: &str) -> String {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -12,18 +12,6 @@ fn data(rel: &str) -> String {
         .join(rel)
         .to_string_lossy()
         .into_owned()
-}
-
-fn run(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(TESSERA)
-        .args(args)
-        .output()
-        .expect("run tessera");
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stdout).into(),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
 }
 
 fn info(args: &[&str]) -> serde_json::Value {

@@ -5,24 +5,12 @@
 //! image is written beside the test output on failure.
 
 use std::path::PathBuf;
-use std::process::Command;
 
-const TESSERA: &str = env!("CARGO_BIN_EXE_tessera");
+mod common;
+use common::run;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn run(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(TESSERA)
-        .args(args)
-        .output()
-        .expect("run tessera");
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stdout).into(),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
 }
 
 fn wall(name: &str) -> String {
