@@ -76,6 +76,32 @@ impl Rgba8Image {
         }
     }
 
+    /// Rebuilds premultiplied RGBA8 from two opaque renders of one image, over black and over
+    /// white: RGB is the black one's (C + (1 − α)·0), α is 255 minus the white one's excess
+    /// (C + (1 − α)·1 − C), averaged over the three channels; exact within 1/255 of rounding.
+    pub fn from_black_and_white(
+        black: &Rgba8Image,
+        white: &Rgba8Image,
+    ) -> Result<Rgba8Image, ImageCmpError> {
+        same_size(black, white)?;
+        let data = black
+            .data
+            .chunks_exact(4)
+            .zip(white.data.chunks_exact(4))
+            .flat_map(|(b, w)| {
+                let excess: u32 = (0..3).map(|k| u32::from(w[k].saturating_sub(b[k]))).sum();
+                // round(excess / 3) ≤ 255
+                let clear = ((excess + 1) / 3).min(255) as u8;
+                [b[0], b[1], b[2], 255 - clear]
+            })
+            .collect();
+        Ok(Rgba8Image {
+            width: black.width,
+            height: black.height,
+            data,
+        })
+    }
+
     /// Reads an 8-bit PNG (any colour type, converted to RGBA8).
     pub fn read_png(path: &Path) -> Result<Rgba8Image, ImageCmpError> {
         let img = image::open(path).map_err(|e| ImageCmpError::Io {
@@ -119,6 +145,8 @@ pub struct DiffStats {
     pub mean: f64,
     /// 10·log10(255²/MSE) over all channels (infinite for equal images).
     pub psnr: f64,
+    /// (x, y) of the first pixel with the largest channel difference.
+    pub worst: (u32, u32),
 }
 
 /// Allowed errors, in 1/255 units.
@@ -139,14 +167,19 @@ fn same_size(a: &Rgba8Image, b: &Rgba8Image) -> Result<(), ImageCmpError> {
 pub fn compare(a: &Rgba8Image, b: &Rgba8Image) -> Result<DiffStats, ImageCmpError> {
     same_size(a, b)?;
     let mut max = 0u8;
+    let mut at = 0usize;
     let mut sum = 0u64;
     let mut sq = 0u64;
-    for (x, y) in a.data.iter().zip(&b.data) {
+    for (i, (x, y)) in a.data.iter().zip(&b.data).enumerate() {
         let d = x.abs_diff(*y);
-        max = max.max(d);
+        if d > max {
+            max = d;
+            at = i / 4;
+        }
         sum += u64::from(d);
         sq += u64::from(d) * u64::from(d);
     }
+    let w = a.width.max(1) as usize;
     let n = a.data.len().max(1) as f64;
     let mse = sq as f64 / n;
     let psnr = if mse == 0.0 {
@@ -158,7 +191,18 @@ pub fn compare(a: &Rgba8Image, b: &Rgba8Image) -> Result<DiffStats, ImageCmpErro
         max,
         mean: sum as f64 / n,
         psnr,
+        worst: ((at % w) as u32, (at / w) as u32),
     })
+}
+
+/// The number of pixels with some channel differing by more than `limit`.
+pub fn count_over(a: &Rgba8Image, b: &Rgba8Image, limit: u8) -> Result<usize, ImageCmpError> {
+    same_size(a, b)?;
+    Ok(a.data
+        .chunks_exact(4)
+        .zip(b.data.chunks_exact(4))
+        .filter(|(p, r)| p.iter().zip(r.iter()).any(|(x, y)| x.abs_diff(*y) > limit))
+        .count())
 }
 
 /// Writes a diff image: per pixel, the largest channel difference times 16 (saturating) in
@@ -279,6 +323,9 @@ mod tests {
         assert!((s.mean - 1.0).abs() < 1e-12);
         // MSE = 32/8 = 4 → PSNR = 10·log10(65025/4)
         assert!((s.psnr - 10.0 * (65025.0f64 / 4.0).log10()).abs() < 1e-9);
+        assert_eq!(s.worst, (0, 0));
+        assert_eq!(count_over(&a, &b, 3).unwrap(), 2);
+        assert_eq!(count_over(&a, &b, 4).unwrap(), 0);
         assert!(compare(
             &a,
             &Rgba8Image {
@@ -288,6 +335,40 @@ mod tests {
             }
         )
         .is_err());
+    }
+
+    #[test]
+    fn worst_pixel_and_count() {
+        let a = Rgba8Image {
+            width: 3,
+            height: 2,
+            data: vec![0; 24],
+        };
+        let mut b = a.clone();
+        b.data[4 * 4 + 2] = 9; // pixel 4 = (1, 1), blue
+        b.data[2 * 4] = 3; // pixel 2 = (2, 0), red
+        let s = compare(&a, &b).unwrap();
+        assert_eq!((s.max, s.worst), (9, (1, 1)));
+        assert_eq!(count_over(&a, &b, 2).unwrap(), 2);
+        assert_eq!(count_over(&a, &b, 8).unwrap(), 1);
+    }
+
+    #[test]
+    fn black_and_white_give_back_premultiplied() {
+        // premultiplied (0.2, 0.1, 0.0, 0.6), a transparent pixel and an opaque one
+        let px = [[0.2, 0.1, 0.0, 0.6], [0.0; 4], [0.4, 0.6, 0.8, 1.0]];
+        let b = Rgba8Image::over_background(3, 1, &px, [0.0; 3]);
+        let w = Rgba8Image::over_background(3, 1, &px, [1.0; 3]);
+        let r = Rgba8Image::from_black_and_white(&b, &w).unwrap();
+        let want = Rgba8Image::from_premultiplied(3, 1, &px);
+        assert_eq!(r.data, want.data);
+        assert_eq!(r.data, vec![51, 26, 0, 153, 0, 0, 0, 0, 102, 153, 204, 255]);
+        let small = Rgba8Image {
+            width: 1,
+            height: 1,
+            data: vec![0; 4],
+        };
+        assert!(Rgba8Image::from_black_and_white(&b, &small).is_err());
     }
 
     #[test]

@@ -12,6 +12,9 @@ pub struct FineTable {
     /// Sorted scalars where the transfer function may not be smooth: every node of the colour
     /// map and the opacity, and each segment's midpoint position.
     breaks: Vec<f64>,
+    /// `opaque_before[i]`: how many of samples 0..i have τ > 0 (length n + 1), so that a
+    /// scalar interval whose samples all have τ = 0 is skipped exactly.
+    opaque_before: Vec<u32>,
 }
 
 /// Samples in the reference's table: fine enough that linear interpolation between samples is
@@ -25,7 +28,7 @@ impl FineTable {
         let (lo, hi) = tf.range();
         let n = FINE_SAMPLES;
         let span = hi - lo;
-        let rgb_tau = (0..n)
+        let rgb_tau: Vec<[f64; 4]> = (0..n)
             .into_par_iter()
             .map(|i| {
                 let x = lo + span * i as f64 / (n - 1) as f64;
@@ -62,12 +65,41 @@ impl FineTable {
         breaks.retain(|x| x.is_finite());
         breaks.sort_by(f64::total_cmp);
         breaks.dedup();
+        let mut opaque_before = Vec::with_capacity(n + 1);
+        opaque_before.push(0u32);
+        for (i, v) in rgb_tau.iter().enumerate() {
+            // NaN opacity counts as not transparent: it is integrated (and shows) as it is
+            opaque_before.push(opaque_before[i] + u32::from(v[3] != 0.0));
+        }
         FineTable {
             lo,
             scale,
             rgb_tau,
             breaks,
+            opaque_before,
         }
+    }
+
+    /// Whether τ is 0 for every scalar of `lo..=hi` (`lo ≤ hi`): true exactly when every
+    /// sample that [`Self::at`] interpolates between over that interval has τ = 0.
+    pub fn transparent(&self, lo: f64, hi: f64) -> bool {
+        let last = self.rgb_tau.len() - 1;
+        let index = |s: f64| {
+            let f = ((s - self.lo) * self.scale).clamp(0.0, last as f64);
+            if f.is_nan() {
+                0.0
+            } else {
+                f
+            }
+        };
+        let (a, b) = (index(lo), index(hi));
+        if lo.is_nan() || hi.is_nan() {
+            return false;
+        }
+        // at(s) blends samples floor(f) and floor(f) + 1 (the last with itself)
+        let i0 = (a as usize).min(last.saturating_sub(1));
+        let i1 = ((b as usize) + 1).min(last);
+        self.opaque_before[i1 + 1] == self.opaque_before[i0]
     }
 
     /// (r, g, b, τ) at scalar `s`.
@@ -141,6 +173,9 @@ pub fn segment(table: &FineTable, len: f64, s_f: f64, s_b: f64) -> SegmentResult
         return midpoint(table, len, s_f, s_b, 1);
     }
     let (lo, hi) = (s_f.min(s_b), s_f.max(s_b));
+    if table.transparent(lo, hi) {
+        return SegmentResult::default();
+    }
     let a = table.breaks.partition_point(|&x| x <= lo);
     let b = table.breaks.partition_point(|&x| x < hi);
     let inner = &table.breaks[a..b.max(a)];
@@ -171,7 +206,7 @@ pub fn segment(table: &FineTable, len: f64, s_f: f64, s_b: f64) -> SegmentResult
 
 /// [`segment`] for a piece over which the transfer function is smooth.
 fn smooth(table: &FineTable, len: f64, s_f: f64, s_b: f64) -> SegmentResult {
-    if len <= 0.0 {
+    if len <= 0.0 || table.transparent(s_f.min(s_b), s_f.max(s_b)) {
         return SegmentResult::default();
     }
     let mut n = 2;
@@ -219,6 +254,31 @@ mod tests {
         assert!((r.alpha - a).abs() < 2e-6, "{} vs {a}", r.alpha);
         let back = segment(&t, 1.0, 1.0, 0.0);
         assert!((back.alpha - a).abs() < 2e-6);
+    }
+
+    #[test]
+    fn transparent_intervals_are_exact() {
+        // opacity 0 up to 0.4, a ramp to 1 at 0.5, 1 above
+        let f = tf(
+            &[(0.0, [1.0; 3]), (1.0, [1.0; 3])],
+            &[(0.0, 0.0), (0.4, 0.0), (0.5, 1.0), (1.0, 1.0)],
+        );
+        let t = FineTable::new(&f, 1.0);
+        let step = 1.0 / (FINE_SAMPLES - 1) as f64;
+        assert!(t.transparent(-5.0, 0.0));
+        assert!(t.transparent(0.1, 0.4 - step));
+        // the sample at 0.4 is 0 but the next is not: at(0.4 + ε) > 0
+        assert!(!t.transparent(0.1, 0.4));
+        assert!(!t.transparent(0.45, 0.46));
+        assert!(!t.transparent(0.9, 3.0));
+        assert!(!t.transparent(f64::NAN, 0.2));
+        assert_eq!(segment(&t, 2.0, 0.0, 0.39), SegmentResult::default());
+        assert_eq!(segment(&t, 2.0, 0.39, 0.0), SegmentResult::default());
+        // a segment from 0 to 0.5 over ℓ = 1: ∫τ = ℓ·(area of the ramp)/0.5 = 0.1
+        let r = segment(&t, 1.0, 0.0, 0.5);
+        let a = 1.0 - (-0.1f64).exp();
+        assert!((r.alpha - a).abs() < 1e-6, "{} vs {a}", r.alpha);
+        assert!((r.rgb[0] - a).abs() < 1e-6);
     }
 
     #[test]
