@@ -6,6 +6,21 @@
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
 
+/// Environment for Open MPI on one host, as root: shared memory and loopback only, quiet; and
+/// hwloc's GL probe off (it opens the X display at start-up, and a job then dies with that
+/// display when another test's Xvfb goes away).
+pub const MPI_ENV: [(&str, &str); 9] = [
+    ("OMPI_ALLOW_RUN_AS_ROOT", "1"),
+    ("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1"),
+    ("OMPI_MCA_rmaps_base_oversubscribe", "1"),
+    ("OMPI_MCA_btl", "self,vader,tcp"),
+    ("OMPI_MCA_btl_tcp_if_include", "lo"),
+    ("OMPI_MCA_oob_tcp_if_include", "lo"),
+    ("OMPI_MCA_btl_vader_single_copy_mechanism", "none"),
+    ("OMPI_MCA_mpi_yield_when_idle", "1"),
+    ("HWLOC_COMPONENTS", "-gl"),
+];
+
 /// Run `program args...` under `mpirun -np np` (oversubscribed, allowed as root), killed after
 /// `timeout`. Returns the finished process's output; a timeout is reported as a panic naming
 /// the command, so a hang never eats CI's budget.
@@ -16,15 +31,7 @@ pub fn mpirun(np: usize, program: &str, args: &[&str], timeout: Duration) -> Out
         .args(["--oversubscribe", "--bind-to", "none"])
         .arg(program)
         .args(args)
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
-        // Keep Open MPI quiet and local: shared memory and loopback only.
-        .env("OMPI_MCA_btl", "self,vader,tcp")
-        .env("OMPI_MCA_btl_tcp_if_include", "lo")
-        .env("OMPI_MCA_oob_tcp_if_include", "lo")
-        .env("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
-        .env("OMPI_MCA_mpi_yield_when_idle", "1")
+        .envs(MPI_ENV)
         .stdin(Stdio::null());
     let started = std::time::Instant::now();
     let out = cmd

@@ -101,8 +101,7 @@ fn tessera(args: &[&str]) -> (i32, String, String) {
         .arg("60")
         .arg(TESSERA)
         .args(args)
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .envs(tests::MPI_ENV)
         .output()
         .expect("run tessera");
     (

@@ -126,8 +126,9 @@ pub fn mpirun(n: usize) -> Command {
     cmd
 }
 
-/// Environment for Open MPI on one host, as root.
-pub const MPI_ENV: [(&str, &str); 8] = [
+/// Environment for Open MPI on one host, as root (the same as `tests::MPI_ENV`: hwloc's GL
+/// probe is off, or a job dies with an X display that goes away).
+pub const MPI_ENV: [(&str, &str); 9] = [
     ("OMPI_ALLOW_RUN_AS_ROOT", "1"),
     ("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1"),
     ("OMPI_MCA_rmaps_base_oversubscribe", "1"),
@@ -136,6 +137,7 @@ pub const MPI_ENV: [(&str, &str); 8] = [
     ("OMPI_MCA_oob_tcp_if_include", "lo"),
     ("OMPI_MCA_btl_vader_single_copy_mechanism", "none"),
     ("OMPI_MCA_mpi_yield_when_idle", "1"),
+    ("HWLOC_COMPONENTS", "-gl"),
 ];
 
 /// Run a command, failing with its command line if it does not succeed.
