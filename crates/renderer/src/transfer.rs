@@ -6,6 +6,7 @@
 //! segment uses its *left* node's midpoint and sharpness (see [`segment`]).
 
 pub mod load;
+pub mod save;
 pub mod segment;
 pub mod space;
 
@@ -79,26 +80,38 @@ fn locate<T>(nodes: &[T], key: impl Fn(&T) -> f64, x: f64) -> Result<usize, (usi
     Err((i - 1, (x - x1) / (x2 - x1)))
 }
 
-fn check_nodes(what: &str, xs: &[f64], shapes: &[(f64, f64)]) -> Result<(), TransferError> {
-    if xs.is_empty() {
+/// Checks nodes given as (x, midpoint, sharpness, values): at least one; finite x,
+/// non-decreasing; midpoint, sharpness and every value (named `values`) in 0..1.
+fn check_nodes<'a>(
+    what: &str,
+    values: &str,
+    nodes: impl ExactSizeIterator<Item = (f64, f64, f64, &'a [f64])>,
+) -> Result<(), TransferError> {
+    if nodes.len() == 0 {
         return Err(TransferError::Invalid(format!("{what} has no nodes")));
     }
-    for (i, (&x, &(m, s))) in xs.iter().zip(shapes).enumerate() {
+    let bad =
+        |i: usize, msg: String| Err(TransferError::Invalid(format!("{what} node {i}: {msg}")));
+    let mut prev = f64::NEG_INFINITY;
+    for (i, (x, m, s, v)) in nodes.enumerate() {
         if !x.is_finite() {
-            return Err(TransferError::Invalid(format!(
-                "{what} node {i}: x is not finite"
-            )));
+            return bad(i, "x is not finite".into());
         }
-        if i > 0 && x < xs[i - 1] {
-            return Err(TransferError::Invalid(format!(
-                "{what} node {i}: x = {x} is less than the previous node's {}",
-                xs[i - 1]
-            )));
+        if x < prev {
+            return bad(
+                i,
+                format!("x = {x} is less than the previous node's {prev}"),
+            );
         }
+        prev = x;
         if !(0.0..=1.0).contains(&m) || !(0.0..=1.0).contains(&s) {
-            return Err(TransferError::Invalid(format!(
-                "{what} node {i}: midpoint {m} and sharpness {s} must lie in 0..1"
-            )));
+            return bad(
+                i,
+                format!("midpoint {m} and sharpness {s} must lie in 0..1"),
+            );
+        }
+        if v.iter().any(|c| !(0.0..=1.0).contains(c)) {
+            return bad(i, format!("{values} = {v:?} not in 0..1"));
         }
     }
     Ok(())
@@ -123,22 +136,12 @@ impl ColorMap {
 
     /// Checks: at least one node, finite x non-decreasing, colours and shapes in 0..1.
     pub fn validate(&self) -> Result<(), TransferError> {
-        let xs: Vec<f64> = self.nodes.iter().map(|n| n.x).collect();
-        let shapes: Vec<(f64, f64)> = self
-            .nodes
-            .iter()
-            .map(|n| (n.midpoint, n.sharpness))
-            .collect();
-        check_nodes("colour map", &xs, &shapes)?;
-        for (i, n) in self.nodes.iter().enumerate() {
-            if n.rgb.iter().any(|c| !(0.0..=1.0).contains(c)) {
-                return Err(TransferError::Invalid(format!(
-                    "colour map node {i}: rgb {:?} not in 0..1",
-                    n.rgb
-                )));
-            }
-        }
-        Ok(())
+        let nodes = self.nodes.iter();
+        check_nodes(
+            "colour map",
+            "rgb",
+            nodes.map(|n| (n.x, n.midpoint, n.sharpness, &n.rgb[..])),
+        )
     }
 
     /// The colour at scalar `x` (black for a map without nodes).
@@ -219,22 +222,12 @@ impl PiecewiseFunction {
 
     /// Checks: at least one node, finite x non-decreasing, y and shapes in 0..1.
     pub fn validate(&self) -> Result<(), TransferError> {
-        let xs: Vec<f64> = self.nodes.iter().map(|n| n.x).collect();
-        let shapes: Vec<(f64, f64)> = self
-            .nodes
-            .iter()
-            .map(|n| (n.midpoint, n.sharpness))
-            .collect();
-        check_nodes("opacity", &xs, &shapes)?;
-        for (i, n) in self.nodes.iter().enumerate() {
-            if !(0.0..=1.0).contains(&n.y) {
-                return Err(TransferError::Invalid(format!(
-                    "opacity node {i}: y = {} not in 0..1",
-                    n.y
-                )));
-            }
-        }
-        Ok(())
+        let nodes = self.nodes.iter();
+        check_nodes(
+            "opacity",
+            "y",
+            nodes.map(|n| (n.x, n.midpoint, n.sharpness, std::slice::from_ref(&n.y))),
+        )
     }
 
     /// The value at `x` (0 for a function without nodes).

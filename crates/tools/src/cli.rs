@@ -270,9 +270,10 @@ pub struct InteractiveArgs {
     /// Timed input events that drive the controller.
     #[arg(long)]
     pub script: Option<PathBuf>,
-    /// Serve the browser control panel.
+    /// Serve the browser control panel; prints `panel: http://ADDR:PORT/?token=TOKEN`.
     #[arg(long)]
     pub panel: bool,
-    #[arg(long)]
+    /// The panel's ADDR:PORT (implies --panel; default 127.0.0.1 and a free port).
+    #[arg(long, value_name = "ADDR:PORT")]
     pub panel_addr: Option<String>,
 }

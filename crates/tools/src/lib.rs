@@ -9,6 +9,7 @@ pub mod job;
 pub mod launch;
 pub mod meshcmd;
 pub mod output;
+pub mod panel_link;
 pub mod partcmd;
 pub mod progress;
 pub mod render;

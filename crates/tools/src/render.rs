@@ -183,6 +183,8 @@ pub struct Session<'c> {
     /// Tets after partitioning and clipping, over all ranks.
     pub tets_partitioned: u64,
     pub partition_s: f64,
+    /// The scalar's range over all ranks (before `--range`).
+    pub data_range: (f64, f64),
 }
 
 /// What one frame took on this rank.
@@ -369,6 +371,7 @@ impl<'c> Session<'c> {
             tets_in,
             tets_partitioned,
             partition_s,
+            data_range,
         })
     }
 
@@ -398,6 +401,56 @@ impl<'c> Session<'c> {
         self.scene.tf = tf;
         self.scene.generation += 1;
         Ok(())
+    }
+
+    /// The transfer function the frames use now.
+    pub fn transfer_function(&self) -> &renderer::transfer::TransferFunction {
+        &self.scene.tf
+    }
+
+    /// Replaces the transfer function (every rank must pass the same one). Isosurfaces keep
+    /// the colours they were given at start.
+    pub fn set_transfer_function(
+        &mut self,
+        tf: renderer::transfer::TransferFunction,
+    ) -> Result<()> {
+        tf.validate()?;
+        self.scene.tf = tf;
+        self.scene.generation += 1;
+        Ok(())
+    }
+
+    /// Counts of this rank's point scalars in `bins` equal bins over `range`, summed over all
+    /// ranks (points on kd-tree cuts count once per piece). Collective.
+    pub fn histogram(&self, bins: usize, range: (f64, f64)) -> Result<Vec<u64>> {
+        let n = bins.max(1);
+        let mut counts = vec![0u64; n];
+        let (lo, hi) = range;
+        let span = hi - lo;
+        for &s in &self.scene.piece.scalars {
+            let s = f64::from(s);
+            if !(s >= lo && s <= hi) {
+                continue;
+            }
+            let b = if span > 0.0 {
+                (((s - lo) / span) * n as f64) as usize
+            } else {
+                0
+            };
+            counts[b.min(n - 1)] += 1;
+        }
+        self.comm.allreduce_u64(&mut counts, comm::ReduceOp::Sum)?;
+        Ok(counts)
+    }
+
+    /// The tiles of one frame's outputs stitched into the whole wall (RGBA8, mullions black)
+    /// on rank `root`; `None` elsewhere. Collective.
+    pub fn stitch_at(
+        &self,
+        root: usize,
+        outs: &[compositor::TileOutput],
+    ) -> Result<Option<(u32, u32, Vec<u8>)>> {
+        gather_wall(self.comm, root, &self.wall, outs, None)
     }
 
     /// Level of detail while the user interacts: half resolution, upscaled. Returns whether the
@@ -594,6 +647,17 @@ fn write_outputs(
     dir: Option<&std::path::Path>,
     outs: &[compositor::TileOutput],
 ) -> Result<Option<(u32, u32, Vec<u8>)>> {
+    gather_wall(comm, 0, wall, outs, dir)
+}
+
+/// [`write_outputs`] with the stitching on rank `root`.
+fn gather_wall(
+    comm: &dyn Communicator,
+    root: usize,
+    wall: &Wall,
+    outs: &[compositor::TileOutput],
+    dir: Option<&std::path::Path>,
+) -> Result<Option<(u32, u32, Vec<u8>)>> {
     let mut mine = Vec::new();
     let mut result = Ok(());
     for o in outs {
@@ -607,7 +671,7 @@ fn write_outputs(
         mine.extend_from_slice(&px);
     }
     let mut stitched = None;
-    if let Some(all) = comm.gather(0, &mine)? {
+    if let Some(all) = comm.gather(root, &mine)? {
         let mut tiles = Vec::new();
         for buf in all.iter().filter(|b| b.len() >= 8) {
             let id = u64::from_le_bytes(<[u8; 8]>::try_from(&buf[..8])?) as usize;

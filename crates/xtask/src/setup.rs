@@ -1,4 +1,6 @@
-//! Idempotent machine set-up: installs the Debian packages Tessera needs, only when missing.
+//! Idempotent machine set-up: installs the Debian packages Tessera needs, only when missing,
+//! and the panel's end-to-end test driver (`npm ci` in crates/panel/e2e: playwright-core, which
+//! drives Debian's chromium and never downloads a browser).
 
 use anyhow::{bail, Context, Result};
 use std::process::Command;
@@ -18,6 +20,7 @@ pub const PACKAGES: &[&str] = &[
     "imagemagick",
     "chromium",
     "fonts-dejavu-core",
+    "nodejs",
 ];
 
 fn installed(pkg: &str) -> bool {
@@ -36,13 +39,56 @@ fn is_root() -> bool {
         .unwrap_or(false)
 }
 
-/// Install every missing package with apt-get (through sudo when not root). Takes well under a
-/// second when nothing is missing.
+/// Install every missing package with apt-get (through sudo when not root), then the panel's
+/// test driver. Takes well under a second when nothing is missing.
 pub fn ensure_packages() -> Result<()> {
-    let missing: Vec<&str> = PACKAGES.iter().copied().filter(|p| !installed(p)).collect();
-    if missing.is_empty() {
+    let mut missing: Vec<&str> = PACKAGES.iter().copied().filter(|p| !installed(p)).collect();
+    // NodeSource's nodejs brings npm; Debian's needs its own package.
+    if !runs("npm", &["--version"]) && !installed("npm") {
+        missing.push("npm");
+    }
+    if !missing.is_empty() {
+        install(&missing)?;
+    }
+    ensure_panel_e2e()
+}
+
+fn runs(prog: &str, args: &[&str]) -> bool {
+    Command::new(prog)
+        .args(args)
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// The folder of the panel's Playwright script.
+fn panel_e2e_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../panel/e2e")
+}
+
+/// `npm ci` in crates/panel/e2e when its node_modules lacks playwright-core (the lock file pins
+/// the version; PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD keeps it from fetching a browser).
+pub fn ensure_panel_e2e() -> Result<()> {
+    let dir = panel_e2e_dir();
+    if dir
+        .join("node_modules/playwright-core/package.json")
+        .is_file()
+    {
         return Ok(());
     }
+    eprintln!("xtask: npm ci in {}", dir.display());
+    let st = Command::new("npm")
+        .args(["ci", "--no-audit", "--no-fund"])
+        .current_dir(&dir)
+        .env("PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD", "1")
+        .status()
+        .context("cannot run npm (apt-get install nodejs npm)")?;
+    if !st.success() {
+        bail!("npm ci in {} failed: {st}", dir.display());
+    }
+    Ok(())
+}
+
+fn install(missing: &[&str]) -> Result<()> {
     eprintln!("xtask: installing {}", missing.join(" "));
     let apt = |args: &[&str]| -> Result<()> {
         let mut cmd = if is_root() {
@@ -61,6 +107,6 @@ pub fn ensure_packages() -> Result<()> {
     };
     apt(&["update", "-q"])?;
     let mut args = vec!["install", "-y", "-q", "--no-install-recommends"];
-    args.extend(&missing);
+    args.extend(missing);
     apt(&args)
 }

@@ -238,6 +238,17 @@ fn numbers(
         .map(Some)
 }
 
+/// A flat ParaView list (`RGBPoints`, `Points`) as rows of four numbers.
+fn rows_of_four(origin: &str, key: &str, v: &[f64]) -> Result<Vec<Vec<f64>>, TransferError> {
+    if v.is_empty() || !v.len().is_multiple_of(4) {
+        return Err(perr(
+            origin,
+            format!("{key}: {} numbers is not a positive multiple of 4", v.len()),
+        ));
+    }
+    Ok(v.chunks_exact(4).map(<[f64]>::to_vec).collect())
+}
+
 fn paraview_preset(p: &serde_json::Value, origin: &str) -> Result<TransferFunction, TransferError> {
     if !p.is_object() {
         return Err(perr(origin, "expected an object"));
@@ -259,36 +270,15 @@ fn paraview_preset(p: &serde_json::Value, origin: &str) -> Result<TransferFuncti
         };
         return Err(perr(origin, what));
     };
-    if rgb.is_empty() || !rgb.len().is_multiple_of(4) {
-        return Err(perr(
-            origin,
-            format!(
-                "RGBPoints: {} numbers is not a positive multiple of 4",
-                rgb.len()
-            ),
-        ));
-    }
-    let rows: Vec<Vec<f64>> = rgb.chunks_exact(4).map(<[f64]>::to_vec).collect();
+    let rows = rows_of_four(origin, "RGBPoints", &rgb)?;
     let color = ColorMap {
         space,
         nodes: color_nodes(origin, &rows)?,
     };
     let opacity = match numbers(p, "Points", origin)? {
-        Some(pts) => {
-            if pts.is_empty() || !pts.len().is_multiple_of(4) {
-                return Err(perr(
-                    origin,
-                    format!(
-                        "Points: {} numbers is not a positive multiple of 4",
-                        pts.len()
-                    ),
-                ));
-            }
-            let rows: Vec<Vec<f64>> = pts.chunks_exact(4).map(<[f64]>::to_vec).collect();
-            PiecewiseFunction {
-                nodes: opacity_nodes(origin, &rows)?,
-            }
-        }
+        Some(pts) => PiecewiseFunction {
+            nodes: opacity_nodes(origin, &rows_of_four(origin, "Points", &pts)?)?,
+        },
         None => {
             let lo = color.nodes.first().map_or(0.0, |n| n.x);
             let hi = color.nodes.last().map_or(1.0, |n| n.x);
