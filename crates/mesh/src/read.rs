@@ -312,12 +312,33 @@ pub fn read(src: &MeshSource) -> Result<Loaded, MeshError> {
     read_share(src, 0, 1)
 }
 
-/// Reads rank `rank`'s share of `size`: PLOT3D k-slabs, `synthetic` z-slabs and `.pvtu` pieces
-/// are split so each rank reads only its part; for every other format rank 0 reads the whole
-/// mesh and the other ranks get an empty one.
+/// Reads rank `rank`'s share of `size`: PLOT3D k-slabs, `synthetic` z-slabs, `.pvtu` pieces and
+/// Exodus element runs (see [`crate::exodus`]) are split so each rank reads only its part; for
+/// every other format rank 0 reads the whole mesh and the other ranks get an empty one.
 pub fn read_share(src: &MeshSource, rank: usize, size: usize) -> Result<Loaded, MeshError> {
-    let name = src.describe();
-    let (format, t) = match src {
+    read_share_timed(src, rank, size).map(|(l, _)| l)
+}
+
+/// Seconds spent in each step of a read ([`read_share_timed`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct ReadTimes {
+    /// Reading and decoding the file(s) into cells (for `synthetic`, generating the mesh,
+    /// tets included).
+    pub parse_s: f64,
+    /// Splitting the cells into tets.
+    pub tetra_s: f64,
+    /// The [`Info`] summary (ranges, bounds, degenerate and inverted tets).
+    pub info_s: f64,
+}
+
+/// What a reader hands over: cells to tetrahedralize, or a finished mesh.
+enum Parsed {
+    Soup(CellSoup),
+    Done(Tetrahedralized),
+}
+
+fn parse(src: &MeshSource, rank: usize, size: usize) -> Result<(Format, Parsed), MeshError> {
+    let (path, q, time) = match src {
         MeshSource::Synthetic(n) => {
             let mesh = crate::synthetic::synthetic_share(*n, rank, size);
             let cells = BTreeMap::from([(VTK_HEXAHEDRON, mesh.source_cells)]);
@@ -327,46 +348,70 @@ pub fn read_share(src: &MeshSource, rank: usize, size: usize) -> Result<Loaded, 
                 cell_counts: cells,
                 reoriented: 0,
             };
-            (Format::Synthetic, t)
+            return Ok((Format::Synthetic, Parsed::Done(t)));
         }
-        MeshSource::File { path, q, time } => {
-            let format = if q.is_some() {
-                Format::Plot3d
-            } else {
-                detect(path)?
-            };
-            let whole_only = !matches!(format, Format::Plot3d | Format::Pvtu);
-            if whole_only && rank != 0 {
-                (format, Tetrahedralized::default())
-            } else {
-                let t = match format {
-                    Format::Legacy => tetra(path, crate::legacy::read_legacy(path)?)?,
-                    Format::Plot3d => tetra(
-                        path,
-                        crate::plot3d::read_plot3d_share(path, q.as_deref(), rank, size)?,
-                    )?,
-                    Format::Vtu => tetra(path, crate::xml::read_vtu_cells(path)?.into())?,
-                    Format::Pvtu => tetra(
-                        path,
-                        crate::xml::read_pvtu_share_cells(path, rank, size)?.into(),
-                    )?,
-                    Format::Exodus => {
-                        tetra(path, crate::exodus::read_exodus_cells(path, *time)?.into())?
-                    }
-                    Format::Vtp => Tetrahedralized {
-                        surface: crate::xml::read_vtp(path)?,
-                        ..Tetrahedralized::default()
-                    },
-                    Format::Synthetic => Tetrahedralized::default(),
-                };
-                (format, t)
-            }
-        }
+        MeshSource::File { path, q, time } => (path, q, *time),
     };
-    let info = Info::new(&name, format, &t);
-    Ok(Loaded {
+    let format = if q.is_some() {
+        Format::Plot3d
+    } else {
+        detect(path)?
+    };
+    let whole_only = !matches!(format, Format::Plot3d | Format::Pvtu | Format::Exodus);
+    if whole_only && rank != 0 {
+        return Ok((format, Parsed::Done(Tetrahedralized::default())));
+    }
+    let soup = match format {
+        Format::Legacy => crate::legacy::read_legacy(path)?,
+        Format::Plot3d => crate::plot3d::read_plot3d_share(path, q.as_deref(), rank, size)?,
+        Format::Vtu => crate::xml::read_vtu_cells(path)?.into(),
+        Format::Pvtu => crate::xml::read_pvtu_share_cells(path, rank, size)?.into(),
+        Format::Exodus => crate::exodus::read_exodus_share_cells(path, time, rank, size)?.into(),
+        Format::Vtp => {
+            let t = Tetrahedralized {
+                surface: crate::xml::read_vtp(path)?,
+                ..Tetrahedralized::default()
+            };
+            return Ok((format, Parsed::Done(t)));
+        }
+        Format::Synthetic => return Ok((format, Parsed::Done(Tetrahedralized::default()))),
+    };
+    Ok((format, Parsed::Soup(soup)))
+}
+
+/// [`read_share`], with the time each step took.
+pub fn read_share_timed(
+    src: &MeshSource,
+    rank: usize,
+    size: usize,
+) -> Result<(Loaded, ReadTimes), MeshError> {
+    let clock = std::time::Instant::now();
+    let (format, parsed) = parse(src, rank, size)?;
+    let parse_s = clock.elapsed().as_secs_f64();
+    let t = match parsed {
+        Parsed::Soup(soup) => {
+            let path = match src {
+                MeshSource::File { path, .. } => path.clone(),
+                MeshSource::Synthetic(_) => PathBuf::from(src.describe()),
+            };
+            tetra(&path, soup)?
+        }
+        Parsed::Done(t) => t,
+    };
+    let tetra_s = clock.elapsed().as_secs_f64() - parse_s;
+    let info = Info::new(&src.describe(), format, &t);
+    let info_s = clock.elapsed().as_secs_f64() - parse_s - tetra_s;
+    let loaded = Loaded {
         mesh: t.mesh,
         surface: t.surface,
         info,
-    })
+    };
+    Ok((
+        loaded,
+        ReadTimes {
+            parse_s,
+            tetra_s,
+            info_s,
+        },
+    ))
 }

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use mesh::exodus::{read_exodus, read_exodus_cells};
+use mesh::exodus::{read_exodus, read_exodus_cells, read_exodus_share_cells};
 
 fn disk() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/heated-disk/disk_out_ref.ex2")
@@ -51,11 +51,9 @@ fn heated_disk_counts_and_temp_range() {
     assert_eq!(m.points.len(), 8499);
     assert_eq!(m.source_cells, 7472);
     assert_eq!(m.tets.len(), 44_832);
+    // VX, VY, VZ glom into V, as ParaView's Exodus reader names them.
     let names: Vec<&str> = m.point_arrays.iter().map(|a| a.name.as_str()).collect();
-    assert_eq!(
-        names,
-        ["Temp", "VX", "VY", "VZ", "Pres", "AsH3", "GaMe3", "CH4", "H2"]
-    );
+    assert_eq!(names, ["Temp", "V", "Pres", "AsH3", "GaMe3", "CH4", "H2"]);
     assert!(m
         .tets
         .iter()
@@ -109,4 +107,134 @@ fn time_step_out_of_range_is_an_error() {
     let e = read_exodus(disk(), 1).unwrap_err().to_string();
     assert!(e.contains("time step 1 out of range"), "{e}");
     assert!(e.contains("disk_out_ref.ex2"), "{e}");
+}
+
+/// Nodal variable `k` (0-based) of `vals_nod_var(time, var, node)`, straight from the bytes.
+fn nodal_from_bytes(data: &[u8], k: usize) -> Vec<f64> {
+    let begin = var_begin(data, "vals_nod_var") + k * 4 * 8499;
+    data[begin..begin + 4 * 8499]
+        .chunks(4)
+        .map(|c| f32::from_be_bytes(c.try_into().unwrap()) as f64)
+        .collect()
+}
+
+#[test]
+fn velocity_is_one_vector_of_vx_vy_vz() {
+    let path = disk();
+    let m = read_exodus(&path, 0).unwrap();
+    let v = m.point_array("V").expect("V");
+    assert_eq!((v.components, v.len()), (3, 8499));
+    let data = std::fs::read(&path).unwrap();
+    // Variables 1, 2, 3 of the file are VX, VY, VZ.
+    let comps: Vec<Vec<f64>> = (1..4).map(|k| nodal_from_bytes(&data, k)).collect();
+    for (i, tuple) in v.values.chunks(3).enumerate() {
+        let want = [comps[0][i], comps[1][i], comps[2][i]];
+        assert_eq!(tuple, want, "node {i}");
+    }
+    assert!(comps.iter().all(|c| c.iter().any(|&x| x != 0.0)));
+    assert_eq!(
+        m.point_array("Pres").unwrap().values,
+        nodal_from_bytes(&data, 4)
+    );
+}
+
+#[test]
+fn shares_hold_every_element_once_with_the_same_tets_and_values() {
+    let path = disk();
+    let whole = read_exodus_cells(&path, 0).unwrap();
+    let whole_mesh = mesh::exodus::read_exodus(&path, 0).unwrap();
+    // Points by their coordinates (the disk has no duplicate points).
+    let key = |p: geom::DVec3| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+    let global: std::collections::HashMap<_, u32> = whole
+        .points
+        .iter()
+        .enumerate()
+        .map(|(i, &p)| (key(p), i as u32))
+        .collect();
+    assert_eq!(global.len(), 8499);
+    for size in [2usize, 3, 5] {
+        let mut cells = 0;
+        let mut tets: Vec<[u32; 4]> = Vec::new();
+        for rank in 0..size {
+            let c = read_exodus_share_cells(&path, 0, rank, size).unwrap();
+            let (lo, hi) = (7472 * rank / size, 7472 * (rank + 1) / size);
+            assert!(c.len().abs_diff(hi - lo) <= 1, "{rank}/{size}: {}", c.len());
+            // Only the nodes the share's elements use, all of them used.
+            let mut used = vec![false; c.points.len()];
+            c.connectivity.iter().for_each(|&i| used[i as usize] = true);
+            assert!(used.iter().all(|&u| u), "{rank}/{size}: an unused point");
+            let to_global: Vec<u32> = c.points.iter().map(|&p| global[&key(p)]).collect();
+            // Local numbering follows the global ids, so the hex diagonals agree.
+            assert!(to_global.windows(2).all(|w| w[0] < w[1]));
+            for i in 0..c.len() {
+                let g: Vec<u32> = c.cell(i).iter().map(|&l| to_global[l as usize]).collect();
+                assert_eq!(g, whole.cell(cells + i), "{rank}/{size} cell {i}");
+            }
+            cells += c.len();
+            // Arrays on the share's points equal the whole read's at the same points.
+            let names: Vec<&str> = c.point_arrays.iter().map(|a| a.name.as_str()).collect();
+            assert_eq!(names, ["Temp", "V", "Pres", "AsH3", "GaMe3", "CH4", "H2"]);
+            for (a, w) in c.point_arrays.iter().zip(&whole.point_arrays) {
+                let k = a.components;
+                for (l, &g) in to_global.iter().enumerate() {
+                    let g = g as usize;
+                    assert_eq!(a.values[l * k..l * k + k], w.values[g * k..g * k + k]);
+                }
+            }
+            let m = mesh::xml::cells::tetrahedralize(&path, c).unwrap();
+            tets.extend(
+                m.tets
+                    .iter()
+                    .map(|t| t.map(|l| to_global_of(&m, &global, l))),
+            );
+        }
+        assert_eq!(cells, 7472, "P={size}");
+        assert_eq!(
+            tets, whole_mesh.tets,
+            "P={size}: the shares' tets are the whole's"
+        );
+    }
+}
+
+/// The global id of local point `l` of a share's mesh, by its coordinates.
+fn to_global_of(
+    m: &mesh::TetMesh,
+    global: &std::collections::HashMap<[u64; 3], u32>,
+    l: u32,
+) -> u32 {
+    let p = m.points[l as usize];
+    global[&[p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]]
+}
+
+#[test]
+fn a_share_past_the_elements_is_empty() {
+    let c = read_exodus_share_cells(disk(), 0, 7472, 7473).unwrap();
+    assert_eq!((c.len(), c.points.len()), (0, 0));
+    assert_eq!(c.point_arrays.len(), 7);
+    assert!(c.point_arrays.iter().all(|a| a.values.is_empty()));
+}
+
+#[test]
+fn read_share_splits_the_disk_between_ranks() {
+    use mesh::read::{read, read_share, MeshSource};
+    let src = MeshSource::parse(&disk().to_string_lossy(), None).unwrap();
+    let whole = read(&src).unwrap().info;
+    let mut merged: Option<mesh::read::Info> = None;
+    for rank in 0..3 {
+        let share = read_share(&src, rank, 3).unwrap();
+        assert!(share.mesh.tets.len() > 14_000, "rank {rank} read its part");
+        match &mut merged {
+            None => merged = Some(share.info),
+            Some(m) => m.merge(&share.info),
+        }
+    }
+    let m = merged.unwrap();
+    assert_eq!(m.tets, 44_832);
+    assert_eq!(m.cells["HEXAHEDRON"], 7472);
+    assert_eq!((m.bounds, m.inverted_tets), (whole.bounds, 0));
+    let range =
+        |i: &mesh::read::Info, name: &str| i.arrays.iter().find(|a| a.name == name).unwrap().range;
+    for name in ["Temp", "V", "Pres"] {
+        assert_eq!(range(&m, name), range(&whole, name), "{name}");
+    }
 }

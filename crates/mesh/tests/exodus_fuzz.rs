@@ -9,7 +9,7 @@ use xml_fuzz_util::{check_tets, fuzz};
 #[test]
 fn mutated_exodus_files_fail_cleanly() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/exodus");
-    fuzz(&dir, "exodus", 4000, |path| {
+    fuzz(&dir, "exodus", 10_000, |path| {
         mesh::exodus::read_exodus(path, 1).map(|m| check_tets(&m))
     });
 }

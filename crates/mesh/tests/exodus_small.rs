@@ -1,6 +1,7 @@
 //! A small Exodus II file written here by a test-only netCDF-3 writer (classic and 64-bit
 //! offset): a hex, a wedge on top of it and a skipped QUAD4 block; two time steps of
-//! separate nodal variables and element variables. Committed under `tests/fixtures/exodus/`
+//! separate nodal variables (`dispX/Y/Z` glommed into a vector) and element variables (one
+//! pair glommed, one pair with different truth tables left as scalars); shares of it. Committed under `tests/fixtures/exodus/`
 //! for the fuzz test.
 
 use std::path::{Path, PathBuf};
@@ -133,8 +134,8 @@ fn exodus(version: u8) -> Vec<u8> {
         ("num_nod_per_el2", 6),
         ("num_el_in_blk3", 1),
         ("num_nod_per_el3", 4),
-        ("num_nod_var", 2),
-        ("num_elem_var", 1),
+        ("num_nod_var", 5),
+        ("num_elem_var", 5),
     ];
     let rec = |f: &dyn Fn(usize) -> Vec<u8>| (0..2).map(f).collect::<Vec<_>>();
     let vars = vec![
@@ -186,14 +187,14 @@ fn exodus(version: u8) -> Vec<u8> {
             ty: 2,
             dims: vec![11, 0],
             attrs: vec![],
-            data: vec![text(&["temp", "pres"], 33)],
+            data: vec![text(&["temp", "pres", "dispX", "dispY", "dispZ"], 33)],
         },
         Var {
             name: "name_elem_var",
             ty: 2,
             dims: vec![12, 0],
             attrs: vec![],
-            data: vec![text(&["stress"], 33)],
+            data: vec![text(&["stress", "SX", "SY", "qx", "qy"], 33)],
         },
         Var {
             name: "time_whole",
@@ -217,6 +218,27 @@ fn exodus(version: u8) -> Vec<u8> {
             data: rec(&|_| f64s((0..11).map(|n| -(n as f64)))),
         },
         Var {
+            name: "vals_nod_var3",
+            ty: 6,
+            dims: vec![1, 3],
+            attrs: vec![],
+            data: rec(&|_| f64s((0..11).map(|n| n as f64))),
+        },
+        Var {
+            name: "vals_nod_var4",
+            ty: 6,
+            dims: vec![1, 3],
+            attrs: vec![],
+            data: rec(&|_| f64s((0..11).map(|n| 2.0 * n as f64))),
+        },
+        Var {
+            name: "vals_nod_var5",
+            ty: 6,
+            dims: vec![1, 3],
+            attrs: vec![],
+            data: rec(&|t| f64s((0..11).map(|_| t as f64))),
+        },
+        Var {
             name: "vals_elem_var1eb1",
             ty: 6,
             dims: vec![1, 5],
@@ -231,6 +253,24 @@ fn exodus(version: u8) -> Vec<u8> {
             data: rec(&|t| f64s([200.0 + t as f64])),
         },
     ];
+    // SX on both blocks, SY on the hex only (so they stay scalars); qx, qy on both (one vector).
+    let elem = |name, dim, v: f64| Var {
+        name,
+        ty: 6,
+        dims: vec![1, dim],
+        attrs: vec![],
+        data: rec(&|t| f64s([v + t as f64])),
+    };
+    let mut vars = vars;
+    vars.extend([
+        elem("vals_elem_var2eb1", 5, 1.0),
+        elem("vals_elem_var2eb2", 7, 2.0),
+        elem("vals_elem_var3eb1", 5, 3.0),
+        elem("vals_elem_var4eb1", 5, 4.0),
+        elem("vals_elem_var4eb2", 7, 5.0),
+        elem("vals_elem_var5eb1", 5, 6.0),
+        elem("vals_elem_var5eb2", 7, 7.0),
+    ]);
     netcdf(version, &dims, &vars, 2)
 }
 
@@ -288,6 +328,20 @@ fn hex_and_wedge_at_both_time_steps_in_both_formats() {
                 .map(|v| v + t as f64)
                 .collect();
             assert_eq!(stress, &want, "{file}");
+            // dispX, dispY, dispZ glom into one vector "disp".
+            let disp = m.point_array("disp").unwrap();
+            assert_eq!(disp.components, 3);
+            assert_eq!(disp.values[3 * 7..3 * 8], [7.0, 14.0, t as f64]);
+            let names: Vec<&str> = m.cell_arrays.iter().map(|a| a.name.as_str()).collect();
+            assert_eq!(names, ["stress", "SX", "SY", "q"], "{file}");
+            let sy = &m.cell_array("SY").unwrap().values;
+            assert_eq!(sy[0], 3.0 + t as f64);
+            assert!(sy[6..].iter().all(|v| v.is_nan()), "no SY on the wedge");
+            let q = m.cell_array("q").unwrap();
+            assert_eq!(q.components, 2);
+            let tt = t as f64;
+            assert_eq!(q.values[..2], [4.0 + tt, 6.0 + tt]);
+            assert_eq!(q.values[12..14], [5.0 + tt, 7.0 + tt]);
         }
         let e = read_exodus(&path, 2).unwrap_err().to_string();
         assert!(
@@ -327,8 +381,31 @@ fn truncated_data_is_an_error_naming_the_variable() {
     let e = read_exodus(&path, 0).unwrap_err().to_string();
     assert!(
         e.contains("short.exo")
-            && e.contains("variable vals_elem_var1eb2")
+            && e.contains("variable vals_elem_var5eb2")
             && e.contains("past the end"),
         "{e}"
     );
+}
+
+#[test]
+fn two_shares_split_hex_and_wedge() {
+    let path = fixtures().join("hex-wedge-classic.exo");
+    let a = mesh::exodus::read_exodus_share_cells(&path, 1, 0, 2).unwrap();
+    let b = mesh::exodus::read_exodus_share_cells(&path, 1, 1, 2).unwrap();
+    assert_eq!(
+        (a.types.as_slice(), b.types.as_slice()),
+        (&[12u8][..], &[13u8][..])
+    );
+    // The hex uses nodes 0..8, the wedge 4, 5, 7, 8, 9, 10 (VTK order 4 7 5 8 10 9):
+    // renumbered in id order.
+    assert_eq!((a.points.len(), b.points.len()), (8, 6));
+    assert_eq!(b.cell(0), [0, 2, 1, 3, 5, 4]);
+    assert_eq!(b.points[0], geom::DVec3::new(0.0, 0.0, 1.0));
+    let temp = |c: &mesh::xml::Cells| c.point_arrays[0].values.clone();
+    assert_eq!(temp(&b), [41.0, 51.0, 71.0, 81.0, 91.0, 101.0]);
+    assert_eq!(
+        temp(&a),
+        (0..8).map(|n| n as f64 * 10.0 + 1.0).collect::<Vec<_>>()
+    );
+    assert_eq!(b.cell_arrays[0].values, [201.0]);
 }

@@ -1,6 +1,6 @@
 //! Robustness of the VTK legacy and PLOT3D readers: mutated and truncated versions of the
 //! fixtures (all ≤ 64 KB) must end in an error or a valid mesh — never a panic. Fixed seeds;
-//! 6,000 legacy and 4,000 PLOT3D cases.
+//! 10,000 legacy and 10,000 PLOT3D cases (the issue asks at least 10,000 per reader).
 
 use std::cell::Cell;
 use std::path::Path;
@@ -116,7 +116,7 @@ fn mutated_legacy_files_never_panic() {
     assert!(files.iter().all(|f| f.len() <= 64 * 1024));
     let files = &files;
     let (cases, parsed) = (Cell::new(0), Cell::new(0));
-    runner(6000, 42)
+    runner(10_000, 42)
         .run(
             &(0..files.len(), proptest::collection::vec(op(), 1..4)),
             |(f, ops)| {
@@ -131,7 +131,7 @@ fn mutated_legacy_files_never_panic() {
         )
         .unwrap();
     eprintln!("legacy: {} cases, {} parsed", cases.get(), parsed.get());
-    assert_eq!(cases.get(), 6000);
+    assert_eq!(cases.get(), 10_000);
     // The mutations must leave some files readable, or they test only the first check.
     assert!(parsed.get() > 300, "{}", parsed.get());
 }
@@ -146,7 +146,7 @@ fn mutated_plot3d_files_never_panic() {
     let files = &files;
     let names = (Path::new("fuzz.xyz"), Path::new("fuzz.q"));
     let (cases, parsed) = (Cell::new(0), Cell::new(0));
-    runner(4000, 7)
+    runner(10_000, 7)
         .run(
             &(
                 0..files.len(),
@@ -173,6 +173,6 @@ fn mutated_plot3d_files_never_panic() {
         cases.get(),
         parsed.get()
     );
-    assert_eq!(cases.get(), 4000);
+    assert_eq!(cases.get(), 10_000);
     assert!(parsed.get() > 300, "{}", parsed.get());
 }

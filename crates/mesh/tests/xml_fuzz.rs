@@ -9,7 +9,7 @@ use xml_fuzz_util::{check_surface, check_tets, fuzz};
 #[test]
 fn mutated_vtu_and_vtp_files_fail_cleanly() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/xml");
-    fuzz(&dir, "xml", 6000, |path| {
+    fuzz(&dir, "xml", 10_000, |path| {
         if path.extension().is_some_and(|e| e == "vtp") {
             mesh::xml::read_vtp(path).map(|s| check_surface(&s))
         } else {

@@ -260,6 +260,8 @@ fn build_release() -> Result<()> {
         "tessera",
         "--bin",
         "composite_bench",
+        "--bin",
+        "read_rate",
     ]))
 }
 
@@ -362,7 +364,7 @@ const SECTIONS: [(&str, &str, &str, &[&str]); 9] = [
     ("accuracy", "Accuracy against the CPU reference", "800x800 RGBA8 images of the default backend against `--backend reference` (one ray per pixel, integrated to convergence), per data set and transfer function; goal: PSNR at least 40 dB and max channel error at most 8/255.", &[]),
     ("composite", "Compositing", "`composite_bench` under mpirun, over mode, RGBA32F; bytes beside (P-1)(1+1/P)Nb (and (P-1)Nb) times the active share; time beside the blend traffic at the measured copy bandwidth of all cores.", &["composite.png"]),
     ("display", "Interactive display", "`tessera display` under Xvfb on a 2x2 wall of 640x360 tiles, 4 ranks, a scripted drag with level of detail on; goal: at least 10 frames/s while interacting.", &[]),
-    ("read", "Reading", "`tessera info` wall time per file size (process start included); reference: the memory copy, and for zlib files flate2's decompression rate, both in this run.", &[]),
+    ("read", "Reading", "The reader in process (`read_rate`: parse + tetrahedralize, no process start), MB/s of file and tets/s; each MB/s beside the memory copy and flate2's zlib decompression, both measured in this run.", &[]),
 ];
 
 /// The full suite's committed results.

@@ -1,8 +1,14 @@
 //! A bounded reader of netCDF-3 files (classic `CDF\x01` and 64-bit offset `CDF\x02`): the
-//! header, and the values of one variable (or one record of a record variable). Every count
-//! and offset is checked against the file's length before anything is allocated.
+//! header, and the values of one variable (or one record of a record variable), whole or a
+//! contiguous range of them. A file is either held in memory or opened with only its header
+//! read ([`NcFile::open`]), the values then read where they lie, so that a rank reading its
+//! share of a large file reads only that share. Every count and offset is checked against the
+//! file's length before anything is allocated.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
+use std::fs::File;
+use std::os::unix::fs::FileExt;
 use std::path::Path;
 
 use crate::xml::numeric::{self, Scalar};
@@ -101,9 +107,14 @@ impl Var {
     }
 }
 
-/// A parsed netCDF-3 file held in memory.
+/// A parsed netCDF-3 file: its header, and the bytes to read values from.
 pub struct NcFile<'a> {
-    data: &'a [u8],
+    /// The file's first bytes (at least its header), or all of it.
+    data: Cow<'a, [u8]>,
+    /// Where values beyond `data` are read from; None when `data` is the whole file.
+    file: Option<File>,
+    /// The file's length in bytes.
+    len: u64,
     path: &'a Path,
     pub dims: Vec<Dim>,
     pub attrs: Vec<Attr>,
@@ -117,21 +128,32 @@ pub struct NcFile<'a> {
 }
 
 struct Cursor<'a> {
+    /// The bytes parsed: the file or its first part.
     data: &'a [u8],
     pos: usize,
     path: &'a Path,
+    /// The whole file's length (at least `data.len()`).
+    file_len: u64,
+    /// Set when the header ran past `data` but not past the file: read more and parse again.
+    short: bool,
 }
 
 impl<'a> Cursor<'a> {
     fn err(&self, msg: impl Into<String>) -> MeshError {
         MeshError::new(self.path, Location::Byte(self.pos as u64), msg)
     }
+    /// Bytes left in the file (not only in `data`): the bound on list counts.
     fn remaining(&self) -> usize {
-        self.data.len() - self.pos
+        usize::try_from(self.file_len - self.pos as u64).unwrap_or(usize::MAX)
     }
     fn take(&mut self, n: u64, what: &str) -> Result<&'a [u8], MeshError> {
-        let n = usize::try_from(n).ok().filter(|&n| n <= self.remaining());
+        let n = usize::try_from(n)
+            .ok()
+            .filter(|&n| n <= self.data.len() - self.pos);
         let Some(n) = n else {
+            if (self.data.len() as u64) < self.file_len {
+                self.short = true;
+            }
             return Err(self.err(format!("header truncated in {what}")));
         };
         let s = &self.data[self.pos..self.pos + n];
@@ -239,9 +261,59 @@ fn unsupported(kind: &str) -> String {
     )
 }
 
+/// How many bytes [`NcFile::open`] reads first, hoping the header fits.
+const FIRST_READ: u64 = 64 << 10;
+
 impl<'a> NcFile<'a> {
-    /// Parses the header of `data` (the whole file).
+    /// Parses `data`, the whole file held in memory.
     pub fn parse(data: &'a [u8], path: &'a Path) -> Result<NcFile<'a>, MeshError> {
+        let (f, _) = NcFile::parse_part(Cow::Borrowed(data), data.len() as u64, path);
+        f
+    }
+
+    /// Opens the file at `path` and reads only its header (a first part of the file, grown
+    /// until the header fits); values are read from the file when asked for.
+    pub fn open(path: &'a Path) -> Result<NcFile<'a>, MeshError> {
+        let io =
+            |e: std::io::Error| MeshError::new(path, Location::None, format!("cannot read: {e}"));
+        let file = File::open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        let mut want = FIRST_READ.min(len);
+        loop {
+            // `want` never exceeds the file's length.
+            let mut head = vec![0u8; want as usize];
+            file.read_exact_at(&mut head, 0).map_err(io)?;
+            match NcFile::parse_part(Cow::Owned(head), len, path) {
+                (Ok(mut f), _) => {
+                    if want < len {
+                        f.file = Some(file);
+                    }
+                    return Ok(f);
+                }
+                (Err(_), true) if want < len => want = want.saturating_mul(4).min(len),
+                (Err(e), _) => return Err(e),
+            }
+        }
+    }
+
+    /// Parses the header from `data`, the first part (or all) of a file of `len` bytes.
+    /// The flag says the header ran past `data`: read more and try again.
+    fn parse_part(
+        data: Cow<'a, [u8]>,
+        len: u64,
+        path: &'a Path,
+    ) -> (Result<NcFile<'a>, MeshError>, bool) {
+        let mut short = false;
+        let r = NcFile::parse_header(data, len, path, &mut short);
+        (r, short)
+    }
+
+    fn parse_header(
+        data: Cow<'a, [u8]>,
+        file_len: u64,
+        path: &'a Path,
+        short: &mut bool,
+    ) -> Result<NcFile<'a>, MeshError> {
         if data.starts_with(b"\x89HDF") {
             return Err(MeshError::new(
                 path,
@@ -267,75 +339,87 @@ impl<'a> NcFile<'a> {
                 ))
             }
         };
-        let mut c = Cursor { data, pos: 4, path };
-        let numrecs_raw = c.u32("number of records")?;
-        let ndims = c.list(NC_DIMENSION, 8, "dimension list")?;
-        let mut dims = Vec::with_capacity(ndims);
-        for _ in 0..ndims {
-            let name = c.name("dimension name")?;
-            let len = c.u32("dimension length")? as u64;
-            dims.push(Dim { name, len });
-        }
-        let unlimited: Vec<usize> = (0..dims.len()).filter(|&i| dims[i].len == 0).collect();
-        if unlimited.len() > 1 {
-            return Err(c.err("more than one unlimited dimension"));
-        }
-        let attrs = c.attrs()?;
-        let nvars = c.list(NC_VARIABLE, 24, "variable list")?;
-        let mut vars = Vec::with_capacity(nvars);
-        for _ in 0..nvars {
-            let name = c.name("variable name")?;
-            let nd = c.count(4, "variable rank")?;
-            let mut vdims = Vec::with_capacity(nd);
-            for _ in 0..nd {
+        let mut c = Cursor {
+            data: &data,
+            pos: 4,
+            path,
+            file_len,
+            short: false,
+        };
+        let mut header = || -> Result<_, MeshError> {
+            let numrecs_raw = c.u32("number of records")?;
+            let ndims = c.list(NC_DIMENSION, 8, "dimension list")?;
+            let mut dims = Vec::with_capacity(ndims);
+            for _ in 0..ndims {
+                let name = c.name("dimension name")?;
+                let len = c.u32("dimension length")? as u64;
+                dims.push(Dim { name, len });
+            }
+            let unlimited: Vec<usize> = (0..dims.len()).filter(|&i| dims[i].len == 0).collect();
+            if unlimited.len() > 1 {
+                return Err(c.err("more than one unlimited dimension"));
+            }
+            let attrs = c.attrs()?;
+            let nvars = c.list(NC_VARIABLE, 24, "variable list")?;
+            let mut vars = Vec::with_capacity(nvars);
+            for _ in 0..nvars {
+                let name = c.name("variable name")?;
+                let nd = c.count(4, "variable rank")?;
+                let mut vdims = Vec::with_capacity(nd);
+                for _ in 0..nd {
+                    let at = c.pos;
+                    let id = c.u32("dimension id")? as usize;
+                    if id >= dims.len() {
+                        return Err(MeshError::new(
+                            path,
+                            Location::Byte(at as u64),
+                            format!("variable {name}: dimension id {id} out of range"),
+                        ));
+                    }
+                    vdims.push(id);
+                }
+                let vattrs = c.attrs()?;
                 let at = c.pos;
-                let id = c.u32("dimension id")? as usize;
-                if id >= dims.len() {
-                    return Err(MeshError::new(
+                let ty = NcType::from_code(c.u32("variable type")?).ok_or_else(|| {
+                    MeshError::new(
                         path,
                         Location::Byte(at as u64),
-                        format!("variable {name}: dimension id {id} out of range"),
-                    ));
+                        format!("variable {name}: unknown type"),
+                    )
+                })?;
+                let _vsize = c.u32("variable size")?;
+                let begin = if offset64 {
+                    c.u64("variable offset")?
+                } else {
+                    c.u32("variable offset")? as u64
+                };
+                let is_record = vdims.first().is_some_and(|&d| dims[d].len == 0);
+                if vdims.iter().skip(1).any(|&d| dims[d].len == 0) {
+                    return Err(c.err(format!(
+                        "variable {name}: the unlimited dimension must come first"
+                    )));
                 }
-                vdims.push(id);
+                let mut count: u64 = 1;
+                for &d in vdims.iter().skip(usize::from(is_record)) {
+                    count = count
+                        .checked_mul(dims[d].len)
+                        .ok_or_else(|| c.err(format!("variable {name}: size overflows")))?;
+                }
+                vars.push(Var {
+                    name,
+                    dims: vdims,
+                    attrs: vattrs,
+                    ty,
+                    begin,
+                    is_record,
+                    count,
+                });
             }
-            let vattrs = c.attrs()?;
-            let at = c.pos;
-            let ty = NcType::from_code(c.u32("variable type")?).ok_or_else(|| {
-                MeshError::new(
-                    path,
-                    Location::Byte(at as u64),
-                    format!("variable {name}: unknown type"),
-                )
-            })?;
-            let _vsize = c.u32("variable size")?;
-            let begin = if offset64 {
-                c.u64("variable offset")?
-            } else {
-                c.u32("variable offset")? as u64
-            };
-            let is_record = vdims.first().is_some_and(|&d| dims[d].len == 0);
-            if vdims.iter().skip(1).any(|&d| dims[d].len == 0) {
-                return Err(c.err(format!(
-                    "variable {name}: the unlimited dimension must come first"
-                )));
-            }
-            let mut count: u64 = 1;
-            for &d in vdims.iter().skip(usize::from(is_record)) {
-                count = count
-                    .checked_mul(dims[d].len)
-                    .ok_or_else(|| c.err(format!("variable {name}: size overflows")))?;
-            }
-            vars.push(Var {
-                name,
-                dims: vdims,
-                attrs: vattrs,
-                ty,
-                begin,
-                is_record,
-                count,
-            });
-        }
+            Ok((dims, attrs, vars, numrecs_raw))
+        };
+        let header = header();
+        *short = c.short;
+        let (dims, attrs, vars, numrecs_raw) = header?;
         let per_record: Vec<u64> = vars
             .iter()
             .filter(|v| v.is_record)
@@ -354,6 +438,8 @@ impl<'a> NcFile<'a> {
             .collect();
         let mut f = NcFile {
             data,
+            file: None,
+            len: file_len,
             path,
             dims,
             attrs,
@@ -365,7 +451,7 @@ impl<'a> NcFile<'a> {
         f.numrecs = if numrecs_raw == STREAMING {
             let first = f.vars.iter().filter(|v| v.is_record).map(|v| v.begin).min();
             match (first, recsize) {
-                (Some(b), r) if r > 0 => (data.len() as u64).saturating_sub(b) / r,
+                (Some(b), r) if r > 0 => file_len.saturating_sub(b) / r,
                 _ => 0,
             }
         } else {
@@ -401,13 +487,12 @@ impl<'a> NcFile<'a> {
         }
         .and_then(|e| e.checked_add(v.begin));
         match end {
-            Some(e) if e <= self.data.len() as u64 => Ok(()),
+            Some(e) if e <= self.len => Ok(()),
             _ => Err(self.var_err(
                 v,
                 format!(
                     "data at byte {} runs past the end of the file ({} bytes)",
-                    v.begin,
-                    self.data.len()
+                    v.begin, self.len
                 ),
             )),
         }
@@ -425,7 +510,7 @@ impl<'a> NcFile<'a> {
 
     /// The file's length in bytes.
     pub fn file_len(&self) -> usize {
-        self.data.len()
+        usize::try_from(self.len).unwrap_or(usize::MAX)
     }
 
     /// The lengths of a variable's dimensions (the record dimension as `numrecs`).
@@ -443,8 +528,20 @@ impl<'a> NcFile<'a> {
     }
 
     /// The raw bytes of a fixed variable, or of record `record` of a record variable.
-    pub fn bytes(&self, v: &Var, record: u64) -> Result<&'a [u8], MeshError> {
-        let start = if v.is_record {
+    pub fn bytes(&self, v: &Var, record: u64) -> Result<Cow<'_, [u8]>, MeshError> {
+        self.bytes_range(v, record, 0, v.count)
+    }
+
+    /// The raw bytes of values `first..first + count` of a fixed variable, or of record
+    /// `record` of a record variable (values counted in the variable's row-major order).
+    pub fn bytes_range(
+        &self,
+        v: &Var,
+        record: u64,
+        first: u64,
+        count: u64,
+    ) -> Result<Cow<'_, [u8]>, MeshError> {
+        let base = if v.is_record {
             if record >= self.numrecs {
                 return Err(self.var_err(
                     v,
@@ -458,28 +555,66 @@ impl<'a> NcFile<'a> {
         } else {
             v.begin
         };
+        if first.checked_add(count).is_none_or(|e| e > v.count) {
+            return Err(self.var_err(
+                v,
+                format!("values {first}..+{count} out of range ({} values)", v.count),
+            ));
+        }
         // check_extent bounded these sums by the file length.
-        let len = v.count * v.ty.size();
-        let (s, e) = (start as usize, (start + len) as usize);
-        self.data
-            .get(s..e)
-            .ok_or_else(|| self.var_err(v, "data outside the file"))
+        let size = v.ty.size();
+        let (start, len) = (base + first * size, count * size);
+        if let Some(b) = self.data.get(start as usize..(start + len) as usize) {
+            return Ok(Cow::Borrowed(b));
+        }
+        let outside = || self.var_err(v, "data outside the file");
+        let file = self.file.as_ref().ok_or_else(outside)?;
+        // `len` lies inside the file (check_extent), so it is bounded by the file's size.
+        let mut buf = vec![0u8; len as usize];
+        file.read_exact_at(&mut buf, start).map_err(|e| {
+            self.var_err(v, format!("cannot read {len} bytes at byte {start}: {e}"))
+        })?;
+        Ok(Cow::Owned(buf))
     }
 
     /// The values of a variable (one record of a record variable) as `f64`.
     pub fn read_f64(&self, v: &Var, record: u64) -> Result<Vec<f64>, MeshError> {
+        self.read_f64_range(v, record, 0, v.count)
+    }
+
+    /// Values `first..first + count` of a variable (of one record) as `f64`.
+    pub fn read_f64_range(
+        &self,
+        v: &Var,
+        record: u64,
+        first: u64,
+        count: u64,
+    ) -> Result<Vec<f64>, MeshError> {
         if v.ty == NcType::Char {
             return Err(self.var_err(v, "expected numbers, found text"));
         }
-        Ok(numeric::to_f64(self.bytes(v, record)?, v.ty.scalar(), true))
+        let b = self.bytes_range(v, record, first, count)?;
+        Ok(numeric::to_f64(&b, v.ty.scalar(), true))
     }
 
     /// The values of an integer variable as `i64`.
     pub fn read_i64(&self, v: &Var, record: u64) -> Result<Vec<i64>, MeshError> {
+        self.read_i64_range(v, record, 0, v.count)
+    }
+
+    /// Values `first..first + count` of an integer variable (of one record) as `i64`.
+    pub fn read_i64_range(
+        &self,
+        v: &Var,
+        record: u64,
+        first: u64,
+        count: u64,
+    ) -> Result<Vec<i64>, MeshError> {
         if v.ty == NcType::Char {
             return Err(self.var_err(v, "expected integers, found text"));
         }
-        Ok(numeric::to_i64(self.bytes(v, record)?, v.ty.scalar(), true))
+        let b = self.bytes_range(v, record, first, count)?;
+        Ok(numeric::to_i64(&b, v.ty.scalar(), true))
     }
 
     /// The rows of a 2-D `NC_CHAR` variable (such as `name_nod_var`) as strings.
