@@ -212,7 +212,7 @@ pub struct TileImage {
 }
 
 /// Seconds spent in each stage of a frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RenderTimings {
     pub sort_s: f64,
     pub classify_s: f64,

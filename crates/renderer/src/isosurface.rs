@@ -13,9 +13,11 @@ use crate::transfer::TransferFunction;
 use geom::DVec3;
 use std::collections::HashMap;
 
-/// Triangles of the isosurface at `value` of a tet mesh given through accessors.
+/// Triangles of the isosurface at `value` of a tet mesh of `np` points given through
+/// accessors; tets with an index ≥ `np` are skipped.
 fn march(
     tets: &[[u32; 4]],
+    np: u32,
     point: impl Fn(u32) -> DVec3,
     scalar: impl Fn(u32) -> f64,
     value: f64,
@@ -36,7 +38,7 @@ fn march(
             (points.len() - 1) as u32
         })
     };
-    for tet in tets {
+    for tet in tets.iter().filter(|t| t.iter().all(|&i| i < np)) {
         let s = tet.map(&scalar);
         if s.iter().any(|v| !v.is_finite()) {
             continue;
@@ -89,14 +91,9 @@ fn march(
 /// The isosurface at `value` of a piece, as opaque geometry of one colour.
 pub fn piece_isosurface(piece: &Piece, value: f64, color: [f32; 3]) -> OpaqueMesh {
     let np = piece.points.len().min(piece.scalars.len()) as u32;
-    let tets: Vec<[u32; 4]> = piece
-        .tets
-        .iter()
-        .filter(|t| t.iter().all(|&i| i < np))
-        .copied()
-        .collect();
     let (points, triangles) = march(
-        &tets,
+        &piece.tets,
+        np,
         |i| {
             let p = piece.points[i as usize];
             DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
@@ -124,14 +121,9 @@ pub fn piece_isosurface_colored(piece: &Piece, value: f64, tf: &TransferFunction
 /// out-of-range index are skipped.
 pub fn mesh_isosurface(mesh: &mesh::TetMesh, scalars: &[f64], value: f64) -> mesh::Surface {
     let np = mesh.points.len().min(scalars.len()) as u32;
-    let tets: Vec<[u32; 4]> = mesh
-        .tets
-        .iter()
-        .filter(|t| t.iter().all(|&i| i < np))
-        .copied()
-        .collect();
     let (points, triangles) = march(
-        &tets,
+        &mesh.tets,
+        np,
         |i| mesh.points[i as usize],
         |i| scalars[i as usize],
         value,
@@ -175,20 +167,24 @@ mod tests {
         assert!((b - a).cross(c - a).dot(geom::Vec3::ONE) > 0.0);
     }
 
+    /// Total area of the triangles.
+    fn area(m: &OpaqueMesh) -> f32 {
+        m.triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| geom::Vec3::from(m.points[i as usize]));
+                (b - a).cross(c - a).length() / 2.0
+            })
+            .sum()
+    }
+
     #[test]
     fn two_inside_vertices_give_a_quad() {
         let m = piece_isosurface(&one_tet([1.0, 1.0, 0.0, 0.0]), 0.25, [1.0; 3]);
         assert_eq!(m.triangles.len(), 2);
         assert_eq!(m.points.len(), 4);
         // area of the quad: corners at t = 0.75 of the way from the inside vertices
-        let area: f32 = m
-            .triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| geom::Vec3::from(m.points[i as usize]));
-                (b - a).cross(c - a).length() / 2.0
-            })
-            .sum();
+        let area = area(&m);
         // corners: (0.25,0,0)... compute: edges 0-2 → (0,0.75,0), 0-3 → (0,0,0.75),
         // 1-3 → (0.25,0,0.75), 1-2 → (0.25,0.75,0): a 0.25 × 0.75·√2 rectangle
         assert!((area - 0.25 * 0.75 * 2f32.sqrt()).abs() < 1e-6, "{area}");
@@ -204,14 +200,7 @@ mod tests {
         let piece =
             crate::reference::scenes::grid_piece(1, [0.0; 3], [1.0; 3], |p| p[0] + p[1] + p[2]);
         let m = piece_isosurface(&piece, 1.5, [1.0; 3]);
-        let area: f32 = m
-            .triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| geom::Vec3::from(m.points[i as usize]));
-                (b - a).cross(c - a).length() / 2.0
-            })
-            .sum();
+        let area = area(&m);
         assert!((area - 3.0 * 3f32.sqrt() / 4.0).abs() < 1e-5, "{area}");
         let mut keys: Vec<[i32; 3]> = m
             .points

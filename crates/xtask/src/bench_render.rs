@@ -24,6 +24,19 @@ struct Frame {
     composite_s: f64,
     frame_s: f64,
     bytes_sent: u64,
+    /// The backend's stage timings of the slowest rank (`RenderTimings`), where the stats
+    /// carry them.
+    #[serde(default)]
+    timings: Option<Timings>,
+}
+
+/// `renderer::RenderTimings`.
+#[derive(Deserialize, Clone, Copy)]
+struct Timings {
+    sort_s: f64,
+    classify_s: f64,
+    raster_s: f64,
+    readback_s: f64,
 }
 
 /// ParaView 5.11 (projected tetrahedra on llvmpipe) seconds per 800×800 frame on this machine
@@ -130,7 +143,88 @@ fn render_cases(label: &str, what: &str, p: usize, s: &Stats) -> Vec<Case> {
     ]
     .into_iter()
     .map(|(q, runs, unit)| tag(Case::from_runs(name(q), unit, runs)).kind("render_breakdown"));
-    [frame, rate, fps].into_iter().chain(breakdown).collect()
+    let stages: Option<Vec<Timings>> = s.frames.iter().map(|f| f.timings).collect();
+    let stages = stages.into_iter().flat_map(|t| {
+        let col = |f: fn(&Timings) -> f64| t.iter().map(f).collect::<Vec<f64>>();
+        [
+            ("sort", col(|t| t.sort_s)),
+            ("classify", col(|t| t.classify_s)),
+            ("raster", col(|t| t.raster_s)),
+            ("readback", col(|t| t.readback_s)),
+        ]
+    });
+    let stages =
+        stages.map(|(q, runs)| tag(Case::from_runs(name(q), "s", runs)).kind("render_breakdown"));
+    [frame, rate, fps]
+        .into_iter()
+        .chain(breakdown)
+        .chain(stages)
+        .collect()
+}
+
+/// `raster_rate`'s report (the fields the suite shows).
+#[derive(Deserialize)]
+struct RateReport {
+    tets: u64,
+    threads: usize,
+    simd: bool,
+    full: BodyRun,
+    trivial: BodyRun,
+    skip: BodyRun,
+    setup_tets_per_s: f64,
+    fill_fragments_per_s: f64,
+    raw_frame_s: f64,
+    ratio_to_raw: f64,
+}
+
+#[derive(Deserialize)]
+struct BodyRun {
+    frame_s: f64,
+    tets_drawn: u64,
+    fragments: u64,
+}
+
+/// The cpu-pt backend's raw rates on one process (all cores): its real frame, setup rate
+/// (per-pixel body skipped) and fill rate (trivial body), in one run of `raster_rate`.
+fn raw_rates(root: &Path, label: &str, size: &str, frames: usize) -> Result<Vec<Case>> {
+    let bin = crate::bench::bin_dir(root).join("raster_rate");
+    let out = std::process::Command::new(&bin)
+        .args(["--mesh", label, "--size", size, "--frames"])
+        .arg(frames.to_string())
+        .output()
+        .with_context(|| format!("cannot run {}", bin.display()))?;
+    if !out.status.success() {
+        bail!(
+            "{} failed: {}",
+            bin.display(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let r: RateReport = serde_json::from_slice(&out.stdout)
+        .with_context(|| format!("{}: unexpected output", bin.display()))?;
+    let name = |q: &str| format!("raw cpu-pt {label} {size} {q}");
+    let tag = |c: Case| {
+        c.param("data", label)
+            .param("view", size)
+            .param("backend", "cpu-pt")
+            .param("threads", r.threads)
+            .param("simd", r.simd)
+            .param("tets", r.tets)
+            .param("tets_drawn", r.full.tets_drawn)
+            .param("fragments", r.full.fragments)
+            .param("trivial_fragments", r.trivial.fragments)
+            .kind("render_breakdown")
+    };
+    let one = |q: &str, unit: &str, v: f64| tag(Case::from_runs(name(q), unit, vec![v]));
+    Ok(vec![
+        one("real frame", "s", r.full.frame_s),
+        one("frame, body skipped", "s", r.skip.frame_s),
+        one("frame, trivial body", "s", r.trivial.frame_s),
+        one("setup rate", "tets/s", r.setup_tets_per_s),
+        one("fill rate", "fragments/s", r.fill_fragments_per_s),
+        one("frame the raw rates predict", "s", r.raw_frame_s),
+        one("real / raw", "ratio", r.ratio_to_raw),
+    ])
 }
 
 /// Write a 2×2 wall of `w × h` tiles (display ranks 0..3, so it needs 4 ranks or more).
@@ -173,6 +267,12 @@ pub fn render(root: &Path, quick: bool, out: &mut Vec<Case>) {
                 Ok(render_cases(label, size, p, &s))
             });
         }
+    }
+    for &label in labels.iter().filter(|l| l.starts_with("synthetic:")) {
+        let name = format!("raw cpu-pt {label} {size}");
+        attempt(out, "render_breakdown", &name, || {
+            raw_rates(root, label, size, frames / 2)
+        });
     }
     let label = labels[0];
     let d = data_set(root, label);

@@ -13,6 +13,8 @@ use geom::{DMat4, DVec3, DVec4, Vec3};
 
 /// How w (view depth along the ray) follows from h; monomorphizes the inner loops.
 pub trait Proj: Copy + Send + Sync + 'static {
+    /// Perspective (h = 1/w) rather than parallel (h = −w).
+    const PERSP: bool;
     fn w(h: f32) -> f32;
     /// (w(a), w(b)) with one division.
     fn w2(a: f32, b: f32) -> (f32, f32);
@@ -26,6 +28,7 @@ pub struct Persp;
 pub struct Ortho;
 
 impl Proj for Persp {
+    const PERSP: bool = true;
     #[inline(always)]
     fn w(h: f32) -> f32 {
         1.0 / h
@@ -37,6 +40,7 @@ impl Proj for Persp {
     }
 }
 impl Proj for Ortho {
+    const PERSP: bool = false;
     #[inline(always)]
     fn w(h: f32) -> f32 {
         -h

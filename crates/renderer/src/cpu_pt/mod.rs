@@ -19,7 +19,16 @@
 //!    equivalent to but exact per pixel — clamped to the near plane (cells crossing it, the eye
 //!    inside the mesh) and to the opaque surface (the segment is cut at it). Colour and opacity
 //!    come from the cumulative pre-integration tables of [`table`]. Early ray termination at
-//!    α ≥ [`raster::SATURATED`].
+//!    α ≥ [`raster::SATURATED`]. Per tet, the entry/exit face pairs that bound each row's
+//!    silhouette span are set up once ([`tet::SpanPair`]); the samples of a span go through
+//!    the body eight at a time with AVX2 ([`simd`], run-time detected, bit-for-bit the scalar
+//!    body of [`raster::full_row`], which other CPUs use).
+//!
+//! # Raw rates
+//! [`CpuPtBackend::set_raster_mode`] swaps the per-pixel body for a trivial one or none, and
+//! [`rates::measure`] times the three on one scene: the setup rate (tets/s, body skipped), the
+//! fill rate (samples/s of the trivial body) and the real frame's ratio to what they predict
+//! (the `raster_rate` program of `tools` prints them).
 //!
 //! # Limits
 //! The centroid-distance order is exact for many meshes but not all (no visibility sort by
@@ -38,6 +47,8 @@ pub mod frame;
 pub mod opaque;
 pub mod pipeline;
 pub mod raster;
+pub mod rates;
+pub mod simd;
 pub mod sort;
 pub mod table;
 pub mod tet;
@@ -50,6 +61,7 @@ use frame::FrameGeom;
 use geom::Rect;
 pub use pipeline::FrameStats;
 use pipeline::{FrameInput, GridRect, Volume};
+pub use raster::{PixelBody, RasterMode};
 use table::{PreTable, TABLE_SIZE};
 
 /// The lowest resolution scale automatic level of detail picks.
@@ -70,6 +82,7 @@ pub struct CpuPtBackend {
     last: FrameStats,
     /// Frame-time budget in seconds for automatic level of detail.
     budget: Option<f64>,
+    mode: RasterMode,
 }
 
 impl Default for CpuPtBackend {
@@ -86,7 +99,19 @@ impl CpuPtBackend {
             table: None,
             last: FrameStats::default(),
             budget: None,
+            mode: RasterMode::default(),
         }
+    }
+
+    /// The per-pixel body and SIMD use (default: the real body, SIMD where the CPU has AVX2).
+    /// Anything but [`PixelBody::Full`] renders wrong images on purpose: it measures the raw
+    /// setup and fill rates.
+    pub fn set_raster_mode(&mut self, mode: RasterMode) {
+        self.mode = mode;
+    }
+
+    pub fn raster_mode(&self) -> RasterMode {
+        self.mode
     }
 
     /// Automatic level of detail: after each frame, halve the resolution scale (down to
@@ -203,6 +228,7 @@ impl Backend for CpuPtBackend {
             far,
         )?;
         let band_rows = self.band_rows;
+        let mode = self.mode;
         let range = scene.tf.range();
         let range = (range.0 as f32, range.1 as f32);
         let table = self.table_for(scene)?;
@@ -220,6 +246,7 @@ impl Backend for CpuPtBackend {
             geom,
             tiles: &grids,
             band_rows,
+            mode,
         };
         let start = std::time::Instant::now();
         let (images, mut timings, stats) = pipeline::render(&input)?;

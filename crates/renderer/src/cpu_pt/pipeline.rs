@@ -4,7 +4,7 @@
 
 use super::frame::{FrameGeom, Ortho, Persp, Proj};
 use super::opaque::raster_triangle;
-use super::raster::{raster_tet, Band};
+use super::raster::{raster_tet, Band, RasterMode};
 use super::sort::{key_of, radix_sort};
 use super::table::PreTable;
 use super::tet::{clipped_bounds, TetRaster, Vert};
@@ -50,6 +50,8 @@ pub struct FrameInput<'a> {
     pub tiles: &'a [GridRect],
     /// Rows per band (the unit of parallel work).
     pub band_rows: usize,
+    /// The per-pixel body and whether it may use SIMD.
+    pub mode: RasterMode,
 }
 
 /// A band to render: its tile and rows.
@@ -376,13 +378,39 @@ fn volume_band<P: Proj>(
     let mut scratch = Vec::new();
     radix_sort(&mut keys, &mut scratch);
     let sort_s = t.elapsed().as_secs_f64();
-    for &item in &keys {
+    // The tets of a band come in depth order, scattered over the band's slab of the mesh:
+    // fetch a tet's indices 16 items ahead and its vertices 8 ahead.
+    let tet_of = |k: usize| keys.get(k).map(|&item| item as u32 as usize);
+    for (k, &item) in keys.iter().enumerate() {
+        if let Some(t) = tet_of(k + 16) {
+            prefetch(&v.tets[t]);
+        }
+        if let Some(t) = tet_of(k + 8) {
+            for &i in &v.tets[t] {
+                if let Some(p) = c.verts.get(i as usize) {
+                    prefetch(p);
+                }
+            }
+        }
         let q = v.tets[item as u32 as usize].map(|i| c.verts[i as usize]);
         if let Some(t) = TetRaster::new(&q, fg) {
-            raster_tet::<P>(&t, band, table, h_near);
+            raster_tet::<P>(&t, band, table, h_near, input.mode);
         }
     }
     sort_s
+}
+
+/// A hint to bring `x` into the cache (no effect off x86_64).
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: a prefetch never faults and reads nothing into the program.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
 }
 
 /// Composites the opaque surface behind the volume and appends the band's rows to the image.
@@ -390,7 +418,7 @@ fn finish_band(band: &Band, fg: &FrameGeom, img: &mut GridImage) {
     for j in 0..band.h {
         for i in 0..band.w {
             let k = j * band.w + i;
-            let c = band.color[k];
+            let c = band.rgba.each_ref().map(|p| p[k]);
             let s = band.surface[k];
             let t = 1.0 - c[3];
             img.color.push([

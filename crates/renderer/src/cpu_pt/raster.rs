@@ -1,8 +1,14 @@
 //! Rasterization into one band of a tile (a run of whole rows, owned by one task): the volume's
 //! exact ray segments composited front to back, after the opaque pass has set where each ray
 //! stops.
+//!
+//! Per tet and row, the silhouette span comes from the entry/exit pairs set up once per tet
+//! ([`TetRaster::pairs`], no division per row); the samples of the span then run through the
+//! per-pixel body: the exact segment, its pre-integrated colour and the blend, either eight
+//! samples at a time ([`super::simd`], AVX2, bit-for-bit the scalar result) or one at a time.
+//! The trivial and skipped bodies exist to measure the raw setup and fill rates.
 
-use super::frame::{FrameGeom, Proj};
+use super::frame::Proj;
 use super::table::{ceil_i, floor_i, PreTable};
 use super::tet::TetRaster;
 
@@ -13,6 +19,35 @@ pub const SATURATED: f32 = 0.999;
 /// Widening of a row's silhouette span (grid units), against rounding.
 const SPAN_EPS: f32 = 1e-3;
 
+/// What the per-pixel loop does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PixelBody {
+    /// The real body: exact segment, pre-integrated colour, front-to-back blend.
+    #[default]
+    Full,
+    /// Raw fill rate: every unsaturated sample of each row span takes a constant fragment.
+    Trivial,
+    /// Raw setup rate: spans are computed, no sample is touched.
+    Skip,
+}
+
+/// How the band's tets are rasterized.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RasterMode {
+    pub body: PixelBody,
+    /// Use the SIMD pixel loop where the CPU has it (AVX2).
+    pub simd: bool,
+}
+
+impl Default for RasterMode {
+    fn default() -> Self {
+        RasterMode {
+            body: PixelBody::Full,
+            simd: true,
+        }
+    }
+}
+
 /// The buffers of one band: rows `y0..y0 + h` and columns `x0..x0 + w` of the sample grid.
 #[derive(Debug)]
 pub struct Band {
@@ -20,8 +55,9 @@ pub struct Band {
     pub y0: i32,
     pub w: usize,
     pub h: usize,
-    /// Premultiplied volume colour and opacity, front to back.
-    pub color: Vec<[f32; 4]>,
+    /// Premultiplied volume colour and opacity, front to back, one plane per channel (r, g, b,
+    /// α), so the pixel loop loads eight samples of a channel at once.
+    pub rgba: [Vec<f32>; 4],
     /// Where rays stop, in h: the far plane or the nearest opaque surface.
     pub stop: Vec<f32>,
     /// Colour of the opaque surface at `stop` (alpha 1), or None-marker alpha 0.
@@ -33,7 +69,7 @@ pub struct Band {
 }
 
 impl Band {
-    pub fn new(fg: &FrameGeom, x0: i32, y0: i32, w: usize, h: usize) -> Band {
+    pub fn new(fg: &super::frame::FrameGeom, x0: i32, y0: i32, w: usize, h: usize) -> Band {
         let n = w * h;
         let mut ray_len = Vec::with_capacity(n);
         for j in 0..h {
@@ -46,7 +82,7 @@ impl Band {
             y0,
             w,
             h,
-            color: vec![[0.0; 4]; n],
+            rgba: std::array::from_fn(|_| vec![0.0; n]),
             stop: vec![fg.h_of_w(fg.far); n],
             surface: vec![[0.0; 4]; n],
             ray_len,
@@ -71,18 +107,69 @@ impl Band {
     }
 }
 
+/// One row span of one tet: the samples `a..b` of the band (row-major indices), the faces' h
+/// on the row as `base + sx·gx`, the scalar coefficients on the row.
+#[derive(Clone, Copy, Debug)]
+pub struct Row {
+    pub a: usize,
+    pub b: usize,
+    /// Grid x of sample `a`.
+    pub x_start: f32,
+    pub base: [f32; 4],
+    pub sx: [f32; 4],
+    /// u along the ray = (ua + u0x·gx) + w·(ub + u1x·gx).
+    pub ua: f32,
+    pub ub: f32,
+    pub u0x: f32,
+    pub u1x: f32,
+}
+
 /// Composites one tet behind what the band holds.
-pub fn raster_tet<P: Proj>(t: &TetRaster, band: &mut Band, tab: &PreTable, h_near: f32) {
+pub fn raster_tet<P: Proj>(
+    t: &TetRaster,
+    band: &mut Band,
+    tab: &PreTable,
+    h_near: f32,
+    mode: RasterMode,
+) {
     match t.n_entry {
-        0 => raster_k::<P, 0>(t, band, tab, h_near),
-        1 => raster_k::<P, 1>(t, band, tab, h_near),
-        2 => raster_k::<P, 2>(t, band, tab, h_near),
-        3 => raster_k::<P, 3>(t, band, tab, h_near),
-        _ => raster_k::<P, 4>(t, band, tab, h_near),
+        0 => raster_k::<P, 0>(t, band, tab, h_near, mode),
+        1 => raster_k::<P, 1>(t, band, tab, h_near, mode),
+        2 => raster_k::<P, 2>(t, band, tab, h_near, mode),
+        3 => raster_k::<P, 3>(t, band, tab, h_near, mode),
+        _ => raster_k::<P, 4>(t, band, tab, h_near, mode),
     }
 }
 
-fn raster_k<P: Proj, const K: usize>(t: &TetRaster, band: &mut Band, tab: &PreTable, h_near: f32) {
+/// The span of the tet's silhouette on row `gy` (inclusive grid columns, unclipped), or None.
+#[inline(always)]
+fn row_span(t: &TetRaster, gy: f32) -> Option<(i32, i32)> {
+    // Every entry face's h above every exit face's h: each pair an affine inequality in x whose
+    // bound is affine in y, a superset of the samples the pixel test keeps.
+    let (mut xl, mut xr) = (t.bounds.x0 - SPAN_EPS, t.bounds.x1 + SPAN_EPS);
+    for p in &t.pairs[..t.n_pairs] {
+        let c = p.c0 + p.cy * gy;
+        if p.inv > 0.0 {
+            xl = xl.max(-c * p.inv - SPAN_EPS);
+        } else if p.inv < 0.0 {
+            xr = xr.min(-c * p.inv + SPAN_EPS);
+        } else if c <= 0.0 {
+            return None;
+        }
+    }
+    if xl.is_nan() || xr.is_nan() || xl > xr {
+        return None;
+    }
+    Some((ceil_i(xl.max(-1.0e9)), floor_i(xr.min(1.0e9))))
+}
+
+fn raster_k<P: Proj, const K: usize>(
+    t: &TetRaster,
+    band: &mut Band,
+    tab: &PreTable,
+    h_near: f32,
+    mode: RasterMode,
+) {
     let Some([_, sy0, _, sy1]) = t.bounds.samples() else {
         return;
     };
@@ -93,70 +180,116 @@ fn raster_k<P: Proj, const K: usize>(t: &TetRaster, band: &mut Band, tab: &PreTa
     let mut count = 0u64;
     for r in r0..=r1 {
         let gy = (band.y0 + r as i32) as f32;
-        let base: [f32; 4] = std::array::from_fn(|j| t.faces[j][0] + t.faces[j][2] * gy);
-        // The silhouette on this row: every entry face's h above every exit face's h (each
-        // pair an affine inequality in x), a superset of the samples the test below keeps.
-        let (mut xl, mut xr) = (t.bounds.x0 - SPAN_EPS, t.bounds.x1 + SPAN_EPS);
-        for i in 0..K {
-            for j in K..4 {
-                let d = sx[i] - sx[j];
-                let c = base[i] - base[j];
-                if d > 0.0 {
-                    xl = xl.max(-c / d - SPAN_EPS);
-                } else if d < 0.0 {
-                    xr = xr.min(-c / d + SPAN_EPS);
-                } else if c <= 0.0 {
-                    xl = f32::INFINITY;
-                }
-            }
-        }
-        if xl.is_nan() || xr.is_nan() || xl > xr {
+        let Some((xs, xe)) = row_span(t, gy) else {
             continue;
-        }
-        let xs = ceil_i(xl.max(-1.0e9));
-        let xe = floor_i(xr.min(1.0e9));
+        };
         let Some((c0, c1)) = band.cols(xs, xe) else {
             continue;
         };
-        let (a, b) = (r * band.w + c0, r * band.w + c1 + 1);
-        let ua = t.u0[0] + t.u0[2] * gy;
-        let ub = t.u1[0] + t.u1[2] * gy;
-        let x_start = (band.x0 + c0 as i32) as f32;
-        let pixels = band.color[a..b]
-            .iter_mut()
-            .zip(&band.stop[a..b])
-            .zip(&band.ray_len[a..b]);
-        for (n, ((px, &stop), &len)) in pixels.enumerate() {
-            if px[3] >= SATURATED {
-                continue;
-            }
-            let gx = x_start + n as f32;
-            let mut hf = h_near;
-            for j in 0..K {
-                hf = hf.min(base[j] + sx[j] * gx);
-            }
-            let mut hb = stop;
-            for j in K..4 {
-                hb = hb.max(base[j] + sx[j] * gx);
-            }
-            // Also false for NaN: no segment.
-            if hf.partial_cmp(&hb) != Some(std::cmp::Ordering::Greater) {
-                continue;
-            }
-            count += 1;
-            let (wf, wb) = P::w2(hf, hb);
-            let ell = (wb - wf) * len;
-            let uu0 = ua + t.u0[1] * gx;
-            let uu1 = ub + t.u1[1] * gx;
-            let seg = tab.segment(uu0 + wf * uu1, uu0 + wb * uu1, ell);
-            let tr = 1.0 - px[3];
-            *px = [
-                px[0] + tr * seg.color[0],
-                px[1] + tr * seg.color[1],
-                px[2] + tr * seg.color[2],
-                px[3] + tr * seg.alpha,
-            ];
-        }
+        let row = Row {
+            a: r * band.w + c0,
+            b: r * band.w + c1 + 1,
+            x_start: (band.x0 + c0 as i32) as f32,
+            base: std::array::from_fn(|j| t.faces[j][0] + t.faces[j][2] * gy),
+            sx,
+            ua: t.u0[0] + t.u0[2] * gy,
+            ub: t.u1[0] + t.u1[2] * gy,
+            u0x: t.u0[1],
+            u1x: t.u1[1],
+        };
+        count += match mode.body {
+            PixelBody::Full => full_body::<P, K>(&row, band, tab, h_near, mode.simd),
+            PixelBody::Trivial => trivial_row(&row, band),
+            PixelBody::Skip => 0,
+        };
     }
     band.fragments += count;
+}
+
+/// The real per-pixel body, with SIMD when asked for and available.
+#[inline(always)]
+fn full_body<P: Proj, const K: usize>(
+    row: &Row,
+    band: &mut Band,
+    tab: &PreTable,
+    h_near: f32,
+    simd: bool,
+) -> u64 {
+    #[cfg(target_arch = "x86_64")]
+    if simd && super::simd::available() {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { super::simd::avx2::full_row::<P, K>(row, band, tab, h_near) };
+    }
+    let _ = simd;
+    full_row::<P, K>(row, band, tab, h_near)
+}
+
+/// The real per-pixel body, one sample at a time; returns the fragments composited.
+pub fn full_row<P: Proj, const K: usize>(
+    row: &Row,
+    band: &mut Band,
+    tab: &PreTable,
+    h_near: f32,
+) -> u64 {
+    let (a, b) = (row.a, row.b);
+    let [pr, pg, pb, pa] = &mut band.rgba;
+    let pixels = pr[a..b]
+        .iter_mut()
+        .zip(&mut pg[a..b])
+        .zip(&mut pb[a..b])
+        .zip(&mut pa[a..b])
+        .zip(&band.stop[a..b])
+        .zip(&band.ray_len[a..b]);
+    let mut count = 0;
+    for (n, (((((r, g), bl), al), &stop), &len)) in pixels.enumerate() {
+        if *al >= SATURATED {
+            continue;
+        }
+        let gx = row.x_start + n as f32;
+        let mut hf = h_near;
+        for j in 0..K {
+            hf = hf.min(row.base[j] + row.sx[j] * gx);
+        }
+        let mut hb = stop;
+        for j in K..4 {
+            hb = hb.max(row.base[j] + row.sx[j] * gx);
+        }
+        // Also false for NaN: no segment.
+        if hf.partial_cmp(&hb) != Some(std::cmp::Ordering::Greater) {
+            continue;
+        }
+        count += 1;
+        let (wf, wb) = P::w2(hf, hb);
+        let ell = (wb - wf) * len;
+        let uu0 = row.ua + row.u0x * gx;
+        let uu1 = row.ub + row.u1x * gx;
+        let seg = tab.segment(uu0 + wf * uu1, uu0 + wb * uu1, ell);
+        let tr = 1.0 - *al;
+        *r += tr * seg.color[0];
+        *g += tr * seg.color[1];
+        *bl += tr * seg.color[2];
+        *al += tr * seg.alpha;
+    }
+    count
+}
+
+/// Opacity of the trivial body's constant fragment.
+const TRIVIAL_ALPHA: f32 = 1.0 / 64.0;
+
+/// The trivial body: a constant grey fragment on every unsaturated sample of the span.
+fn trivial_row(row: &Row, band: &mut Band) -> u64 {
+    let (a, b) = (row.a, row.b);
+    let [pr, pg, pb, pa] = &mut band.rgba;
+    let mut count = 0;
+    for k in a..b {
+        let live = pa[k] < SATURATED;
+        let tr = if live { 1.0 - pa[k] } else { 0.0 };
+        let c = tr * TRIVIAL_ALPHA;
+        pr[k] += 0.5 * c;
+        pg[k] += 0.5 * c;
+        pb[k] += 0.5 * c;
+        pa[k] += c;
+        count += live as u64;
+    }
+    count
 }

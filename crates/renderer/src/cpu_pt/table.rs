@@ -21,16 +21,16 @@ const MAX_PIECES: usize = 8;
 #[derive(Clone, Debug)]
 pub struct PreTable {
     /// (r, g, b, opacity) at node k, u_k = k/(n−1).
-    base: Vec<[f32; 4]>,
+    pub(super) base: Vec<[f32; 4]>,
     /// (T, K_r, K_g, K_b) at node k.
-    cum: Vec<[f32; 4]>,
+    pub(super) cum: Vec<[f32; 4]>,
     /// Prefix count of table cells with some opacity: cell k (between nodes k and k+1) is
     /// visible when base[k] or base[k+1] has opacity > 0.
     visible_prefix: Vec<u32>,
     /// n − 1.
-    scale: f32,
+    pub(super) scale: f32,
     /// 1 / unit distance.
-    inv_unit: f32,
+    pub(super) inv_unit: f32,
 }
 
 /// The colour (premultiplied) and opacity of one segment.
@@ -231,6 +231,16 @@ fn lerp4(a: &[f32; 4], b: &[f32; 4], f: f32) -> [f32; 4] {
     ]
 }
 
+/// Coefficients of the degree-5 polynomial for 2^f (after the constant 1) in
+/// [`fast_exp_neg`]; shared with the SIMD version, which must give the same bits.
+pub(super) const EXP2_POLY: [f32; 5] = [
+    std::f32::consts::LN_2,
+    0.240_226_5,
+    0.055_504_11,
+    0.009_618_129,
+    0.001_333_355_8,
+];
+
 /// exp(−x) for x ≥ 0, relative error below 5e-6 (2^f by a degree-5 Taylor polynomial on
 /// f in −½..½, the integer part in the exponent bits); 0 beyond x ≈ 87.
 #[inline(always)]
@@ -242,9 +252,8 @@ pub fn fast_exp_neg(x: f32) -> f32 {
     // Truncation of y − ½ (negative) rounds y to the nearest integer, up at ties.
     let fi = (y - 0.5) as i32;
     let f = y - fi as f32; // −½..½
-    let p = 1.0
-        + f * (std::f32::consts::LN_2
-            + f * (0.240_226_5 + f * (0.055_504_11 + f * (0.009_618_129 + f * 0.001_333_355_8))));
+    let [c1, c2, c3, c4, c5] = EXP2_POLY;
+    let p = 1.0 + f * (c1 + f * (c2 + f * (c3 + f * (c4 + f * c5))));
     let bits = ((fi + 127) as u32) << 23;
     p * f32::from_bits(bits)
 }

@@ -98,12 +98,26 @@ pub fn clipped_bounds(v: &[Vert], fg: &FrameGeom) -> Option<GridBox> {
     Some(GridBox::of(&pts[..n]))
 }
 
+/// One (entry face, exit face) pair of a tet: the ray of grid point g is inside the pair's
+/// wedge iff h_entry − h_exit = (c0 + cy·gy) + d·gx > 0, d = 1/inv; per row that bounds gx
+/// from the left (inv > 0) or the right (inv < 0) by −(c0 + cy·gy)·inv. inv = 0 (d = 0): the
+/// row is inside iff c0 + cy·gy > 0.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SpanPair {
+    pub c0: f32,
+    pub cy: f32,
+    pub inv: f32,
+}
+
 /// A tet ready to rasterize.
 #[derive(Clone, Debug)]
 pub struct TetRaster {
     /// h = c₀ + cₓ·gx + c_y·gy per face; entry faces first.
     pub faces: [[f32; 3]; 4],
     pub n_entry: usize,
+    /// The entry/exit pairs that bound each row's silhouette span (at most 4).
+    pub pairs: [SpanPair; 4],
+    pub n_pairs: usize,
     /// Normalized scalar along the ray: u = U0(g) + w·U1(g), each (c₀, cₓ, c_y).
     pub u0: [f32; 3],
     pub u1: [f32; 3],
@@ -116,15 +130,17 @@ impl TetRaster {
         let bounds = clipped_bounds(v, fg)?;
         let p: [Vec3; 4] = std::array::from_fn(|i| Vec3::from(v[i].p));
         let (e1, e2, e3) = (p[1] - p[0], p[2] - p[0], p[3] - p[0]);
-        let c23 = e2.cross(e3);
+        // Twice the area vectors of the faces through p0: c23 ⟂ (p0, p2, p3), etc. They give
+        // both the scalar gradient and the face normals (no further cross products).
+        let (c23, c31, c12) = (e2.cross(e3), e3.cross(e1), e1.cross(e2));
         let det = e1.dot(c23);
-        let scale = e1.length() * e2.length() * e3.length();
-        if det.is_nan() || det.abs() <= 1e-7 * scale || !det.is_finite() {
+        let scale2 = e1.length_squared() * e2.length_squared() * e3.length_squared();
+        if det.is_nan() || det * det <= 1e-14 * scale2 || !det.is_finite() {
             return None;
         }
         // Scalar gradient: solve [e1; e2; e3] g = Δu.
         let du = [v[1].u - v[0].u, v[2].u - v[0].u, v[3].u - v[0].u];
-        let grad = (c23 * du[0] + e3.cross(e1) * du[1] + e1.cross(e2) * du[2]) / det;
+        let grad = (c23 * du[0] + c31 * du[1] + c12 * du[2]) / det;
         let u_at_eye = v[0].u - grad.dot(p[0]);
         let (u0, u1) = if fg.parallel {
             (
@@ -137,15 +153,16 @@ impl TetRaster {
                 [grad.dot(fg.r0), grad.dot(fg.rx), grad.dot(fg.ry)],
             )
         };
+        // Outward normals of the faces opposite p1, p2, p3 (e1·c23 = det: c23 points towards
+        // p1 when det > 0), and of the face opposite p0 (the four sum to zero), each with a
+        // point on its face.
+        let s = if det > 0.0 { -1.0 } else { 1.0 };
+        let (n1, n2, n3) = (c23 * s, c31 * s, c12 * s);
+        let normals = [(-(n1 + n2 + n3), p[1]), (n1, p[0]), (n2, p[0]), (n3, p[0])];
         let mut entry = [[0.0f32; 3]; 4];
         let mut exit = [[0.0f32; 3]; 4];
         let (mut ne, mut nx) = (0, 0);
-        for k in 0..4 {
-            let (a, b, c) = (p[(k + 1) % 4], p[(k + 2) % 4], p[(k + 3) % 4]);
-            let mut n = (b - a).cross(c - a);
-            if n.dot(p[k] - a) > 0.0 {
-                n = -n;
-            }
+        for (n, a) in normals {
             let e = n.dot(a);
             let is_entry = if fg.parallel { n.z >= 0.0 } else { e <= 0.0 };
             let h = fg.plane_h(n, e);
@@ -160,9 +177,24 @@ impl TetRaster {
         let mut faces = [[0.0f32; 3]; 4];
         faces[..ne].copy_from_slice(&entry[..ne]);
         faces[ne..].copy_from_slice(&exit[..nx]);
+        let mut pairs = [SpanPair::default(); 4];
+        let mut n_pairs = 0;
+        for i in 0..ne {
+            for j in ne..4 {
+                let d = faces[i][1] - faces[j][1];
+                pairs[n_pairs] = SpanPair {
+                    c0: faces[i][0] - faces[j][0],
+                    cy: faces[i][2] - faces[j][2],
+                    inv: if d == 0.0 { 0.0 } else { 1.0 / d },
+                };
+                n_pairs += 1;
+            }
+        }
         Some(TetRaster {
             faces,
             n_entry: ne,
+            pairs,
+            n_pairs,
             u0,
             u1,
             bounds,

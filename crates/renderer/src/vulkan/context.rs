@@ -148,6 +148,32 @@ impl Context {
         }
     }
 
+    /// Memory for an object with requirements `req`, of the first type in `want` it allows; on
+    /// failure `release` destroys the object and the error names `what`.
+    fn allocate_for(
+        &self,
+        req: &vk::MemoryRequirements,
+        want: &[vk::MemoryPropertyFlags],
+        what: &str,
+        release: impl FnOnce(),
+    ) -> Result<vk::DeviceMemory, RenderError> {
+        let Some(mt) = self.memory_type(req.memory_type_bits, want) else {
+            release();
+            return Err(RenderError::Vulkan(format!("no memory type for {what}")));
+        };
+        let ai = vk::MemoryAllocateInfo::default()
+            .allocation_size(req.size)
+            .memory_type_index(mt);
+        // SAFETY: a valid allocate info on a live device.
+        unsafe { self.device.allocate_memory(&ai, None) }.map_err(|e| {
+            release();
+            RenderError::Vulkan(format!(
+                "vkAllocateMemory ({what}, {} bytes): {e}",
+                req.size
+            ))
+        })
+    }
+
     /// A memory type allowed by `bits` having `want` (tried in order).
     pub fn memory_type(&self, bits: u32, want: &[vk::MemoryPropertyFlags]) -> Option<u32> {
         let n = self.memory.memory_type_count as usize;
@@ -256,24 +282,9 @@ impl Buffer {
         } else {
             &[coherent | M::DEVICE_LOCAL, coherent]
         };
-        let Some(mt) = ctx.memory_type(req.memory_type_bits, want) else {
-            unsafe { d.destroy_buffer(buffer, None) };
-            return Err(RenderError::Vulkan(
-                "no host-visible coherent memory".into(),
-            ));
-        };
-        let ai = vk::MemoryAllocateInfo::default()
-            .allocation_size(req.size)
-            .memory_type_index(mt);
-        let memory = match unsafe { d.allocate_memory(&ai, None) } {
-            Ok(m) => m,
-            Err(e) => {
-                unsafe { d.destroy_buffer(buffer, None) };
-                return Err(RenderError::Vulkan(format!(
-                    "vkAllocateMemory ({size} bytes): {e}"
-                )));
-            }
-        };
+        let memory = ctx.allocate_for(&req, want, "a host-visible coherent buffer", || unsafe {
+            d.destroy_buffer(buffer, None)
+        })?;
         let mapped = unsafe {
             d.bind_buffer_memory(buffer, memory, 0)
                 .and_then(|_| d.map_memory(memory, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty()))
@@ -395,28 +406,13 @@ impl Image {
         // SAFETY: valid create infos; everything is released on error and in Drop.
         let image = unsafe { d.create_image(&ci, None) }.map_err(vkerr("vkCreateImage"))?;
         let req = unsafe { d.get_image_memory_requirements(image) };
-        let Some(mt) = ctx.memory_type(
-            req.memory_type_bits,
-            &[
-                vk::MemoryPropertyFlags::DEVICE_LOCAL,
-                vk::MemoryPropertyFlags::empty(),
-            ],
-        ) else {
-            unsafe { d.destroy_image(image, None) };
-            return Err(RenderError::Vulkan("no memory type for an image".into()));
-        };
-        let ai = vk::MemoryAllocateInfo::default()
-            .allocation_size(req.size)
-            .memory_type_index(mt);
-        let memory = match unsafe { d.allocate_memory(&ai, None) } {
-            Ok(m) => m,
-            Err(e) => {
-                unsafe { d.destroy_image(image, None) };
-                return Err(RenderError::Vulkan(format!(
-                    "vkAllocateMemory (image): {e}"
-                )));
-            }
-        };
+        let want = [
+            vk::MemoryPropertyFlags::DEVICE_LOCAL,
+            vk::MemoryPropertyFlags::empty(),
+        ];
+        let memory = ctx.allocate_for(&req, &want, "an image", || unsafe {
+            d.destroy_image(image, None)
+        })?;
         let view = unsafe {
             d.bind_image_memory(image, memory, 0).and_then(|_| {
                 let vci = vk::ImageViewCreateInfo::default()

@@ -60,26 +60,19 @@ impl Drop for Pipelines {
 }
 
 fn render_pass(d: &ash::Device, color: vk::Format) -> Result<vk::RenderPass, RenderError> {
-    let att = [
+    // Colour and depth alike: cleared, stored, read back by a transfer.
+    let attachment = |format: vk::Format| {
         vk::AttachmentDescription::default()
-            .format(color)
+            .format(format)
             .samples(vk::SampleCountFlags::TYPE_1)
             .load_op(vk::AttachmentLoadOp::CLEAR)
             .store_op(vk::AttachmentStoreOp::STORE)
             .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
             .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
             .initial_layout(vk::ImageLayout::UNDEFINED)
-            .final_layout(vk::ImageLayout::TRANSFER_SRC_OPTIMAL),
-        vk::AttachmentDescription::default()
-            .format(DEPTH_FORMAT)
-            .samples(vk::SampleCountFlags::TYPE_1)
-            .load_op(vk::AttachmentLoadOp::CLEAR)
-            .store_op(vk::AttachmentStoreOp::STORE)
-            .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
-            .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
-            .initial_layout(vk::ImageLayout::UNDEFINED)
-            .final_layout(vk::ImageLayout::TRANSFER_SRC_OPTIMAL),
-    ];
+            .final_layout(vk::ImageLayout::TRANSFER_SRC_OPTIMAL)
+    };
+    let att = [attachment(color), attachment(DEPTH_FORMAT)];
     let color_ref = [vk::AttachmentReference {
         attachment: 0,
         layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,

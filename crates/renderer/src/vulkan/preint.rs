@@ -110,7 +110,7 @@ pub fn psi_table() -> &'static [f32] {
 #[derive(Clone, Debug)]
 pub struct TfTable {
     /// Padded nodes, two vec4 each: (r, g, b, opacity), (u, 0, 0, 0); first and last are
-    /// sentinels at ∓[`FAR`] with the end values.
+    /// sentinels at ∓`FAR` with the end values.
     pub nodes: Vec<[f32; 4]>,
     /// For each of the `BAKE_N − 1` cells of u ∈ 0..1: the padded segment holding it.
     pub segs: Vec<u32>,
