@@ -32,6 +32,8 @@ struct FrameStats {
     render_s: f64,
     composite_s: f64,
     frame_s: f64,
+    /// The backend's stages, each the slowest rank's.
+    timings: renderer::RenderTimings,
     bytes_sent: u64,
     per_rank: Vec<RankStats>,
 }
@@ -191,6 +193,8 @@ pub struct Session<'c> {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct FrameTimes {
     pub render_s: f64,
+    /// The backend's own stages (sort, classify, raster, readback).
+    pub stages: renderer::RenderTimings,
     pub composite_s: f64,
     pub bytes_sent: u64,
 }
@@ -482,13 +486,15 @@ impl<'c> Session<'c> {
             .backend
             .render(&self.scene, &view)
             .map_err(anyhow::Error::from)
-            .and_then(|(imgs, _timings)| {
-                imgs.iter()
+            .and_then(|(imgs, timings)| {
+                let mine = imgs
+                    .iter()
                     .zip(tiles)
                     .filter_map(|(t, spec)| contribution(spec.id, t, !over).transpose())
-                    .collect::<Result<Vec<_>>>()
+                    .collect::<Result<Vec<_>>>()?;
+                Ok((mine, timings))
             });
-        let mine = phase(comm, rendered)?;
+        let (mine, stages) = phase(comm, rendered)?;
         let render_s = rt.elapsed().as_secs_f64();
         let order = if cam.parallel {
             self.tree.view_order_parallel(cam.direction())
@@ -515,6 +521,7 @@ impl<'c> Session<'c> {
             outs,
             FrameTimes {
                 render_s,
+                stages,
                 composite_s: ct.elapsed().as_secs_f64(),
                 bytes_sent: cstats.bytes_sent,
             },
@@ -542,7 +549,16 @@ pub fn run_pipeline(
         cam.azimuth(360.0 * f as f64 / a.frames as f64);
         let (outs, t) = session.frame(&cam)?;
         let frame_s = frame_t.elapsed().as_secs_f64();
-        let mut maxes = [t.render_s, t.composite_s, frame_s];
+        let st = t.stages;
+        let mut maxes = [
+            t.render_s,
+            t.composite_s,
+            frame_s,
+            st.sort_s,
+            st.classify_s,
+            st.raster_s,
+            st.readback_s,
+        ];
         comm.allreduce_f64(&mut maxes, comm::ReduceOp::Max)?;
         let mut bytes = [t.bytes_sent];
         comm.allreduce_u64(&mut bytes, comm::ReduceOp::Sum)?;
@@ -557,6 +573,12 @@ pub fn run_pipeline(
             render_s: maxes[0],
             composite_s: maxes[1],
             frame_s: maxes[2],
+            timings: renderer::RenderTimings {
+                sort_s: maxes[3],
+                classify_s: maxes[4],
+                raster_s: maxes[5],
+                readback_s: maxes[6],
+            },
             bytes_sent: bytes[0],
             per_rank,
         });

@@ -262,6 +262,8 @@ fn build_release() -> Result<()> {
         "composite_bench",
         "--bin",
         "read_rate",
+        "--bin",
+        "raster_rate",
     ]))
 }
 
