@@ -5,7 +5,6 @@
 //! Every function returns `Ok(None)` when `pvbatch` or `xvfb-run` is missing, so the suite
 //! falls back to the figures quoted in the issues.
 // The render and partition cases call these once the lead wires them in.
-#![allow(dead_code)]
 
 use anyhow::{bail, Context, Result};
 use serde::Deserialize;
@@ -35,6 +34,12 @@ pub struct Report {
 fn on_path(program: &str) -> bool {
     std::env::var_os("PATH")
         .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(program).is_file()))
+}
+
+/// Whether the suite runs ParaView beside Tessera: pvbatch is installed and
+/// `TESSERA_BENCH_PARAVIEW` is not `0` (ParaView's frames add minutes to the full suite).
+pub fn side_by_side() -> bool {
+    std::env::var("TESSERA_BENCH_PARAVIEW").map_or(true, |v| v != "0") && available()
 }
 
 /// Whether the side-by-side runs can happen here (pvbatch and xvfb-run installed).
@@ -159,6 +164,7 @@ pub fn paraview_render_s(root: &Path, mesh: &str, np: usize) -> Result<Option<Ve
 
 /// ParaView's RedistributeDataSet ("Split cells", one partition per rank) seconds for `mesh`
 /// on `np` ranks, [`RUNS`] runs after a warm-up. None where pvbatch is absent.
+#[allow(dead_code)] // wired in by the partition-time section when it lands
 pub fn paraview_partition_s(root: &Path, mesh: &str, np: usize) -> Result<Option<Vec<f64>>> {
     if !available() {
         return Ok(None);

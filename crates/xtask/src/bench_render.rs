@@ -61,6 +61,52 @@ fn paraview_frame_s(label: &str, ranks: usize) -> Option<(f64, f64)> {
 
 const PV: &str = "ParaView 5.11 (issue 5)";
 
+/// What the ParaView cases measured in this run are called as a reference.
+const PV_HERE: &str = "ParaView measured in this run";
+
+/// ParaView's whole 800×800 frames on `label` at `p` ranks, measured now with pvbatch.
+fn paraview_case(root: &Path, label: &str, p: usize, name: &str) -> Result<Vec<Case>> {
+    let Some(runs) = crate::bench_paraview::paraview_render_s(root, label, p)? else {
+        anyhow::bail!("pvbatch vanished during the run");
+    };
+    let mut c = Case::from_runs(name, "s", runs)
+        .param("data", label)
+        .param("ranks", p)
+        .param("backend", "paraview");
+    if let Some(v) = crate::bench_paraview::version() {
+        c = c.param("paraview", v);
+    }
+    Ok(vec![c])
+}
+
+/// Put each measured ParaView frame time beside Tessera's frame time and tets/s of the same
+/// data set and rank count (as `also` references).
+fn attach_paraview(out: &mut [Case]) {
+    let pv: Vec<(String, f64)> = out
+        .iter()
+        .filter(|c| c.error.is_none() && c.name.ends_with(" ParaView frame"))
+        .map(|c| {
+            (
+                c.name.trim_end_matches(" ParaView frame").to_string(),
+                c.median,
+            )
+        })
+        .collect();
+    for (stem, pv_s) in pv {
+        let tets = out
+            .iter()
+            .find(|c| c.name == format!("{stem} frame"))
+            .and_then(|c| c.param_f64("tets_in"));
+        for c in out.iter_mut() {
+            if c.name == format!("{stem} frame") {
+                *c = c.clone().with_also(pv_s, PV_HERE);
+            } else if let (true, Some(t)) = (c.name == format!("{stem} tets/s"), tets) {
+                *c = c.clone().with_also(t / pv_s, PV_HERE);
+            }
+        }
+    }
+}
+
 /// One `tessera render` launch; returns the stats with the warm-up frame dropped.
 fn render_once(
     root: &Path,
@@ -267,6 +313,17 @@ pub fn render(root: &Path, quick: bool, out: &mut Vec<Case>) {
                 Ok(render_cases(label, size, p, &s))
             });
         }
+    }
+    if !quick && crate::bench_paraview::side_by_side() {
+        for &label in labels.iter().filter(|l| l.starts_with("synthetic:")) {
+            for &p in ranks {
+                let name = format!("render {label} {size} P={p} ParaView frame");
+                attempt(out, "render", &name, || {
+                    paraview_case(root, label, p, &name)
+                });
+            }
+        }
+        attach_paraview(out);
     }
     for &label in labels.iter().filter(|l| l.starts_with("synthetic:")) {
         let name = format!("raw cpu-pt {label} {size}");
