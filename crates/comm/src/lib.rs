@@ -147,10 +147,18 @@ pub trait Communicator: Send + Sync {
     /// Send `data` to `dest` with `tag`. Never blocks on the receiver posting first
     /// (buffered or non-blocking underneath), so a ring of sends followed by receives is safe.
     fn send(&self, dest: usize, tag: u32, data: &[u8]) -> Result<()>;
+    /// [`Communicator::send`] of a buffer the caller gives up, so that an implementation can
+    /// keep it until the send completes instead of copying it (both implementations here do).
+    fn send_vec(&self, dest: usize, tag: u32, data: Vec<u8>) -> Result<()> {
+        self.send(dest, tag, &data)
+    }
     /// Receive the next message from `src` with `tag` (messages between a pair with one tag
     /// arrive in the order sent).
     fn recv(&self, src: usize, tag: u32) -> Result<Vec<u8>>;
-    /// Send to `dest` and receive from `src` at once (MPI_Sendrecv).
+    /// Send to `dest` and receive from `src` at once (MPI_Sendrecv): one [`exchange`] of one
+    /// send and one receive.
+    ///
+    /// [`exchange`]: Communicator::exchange
     fn sendrecv(
         &self,
         dest: usize,
@@ -158,7 +166,11 @@ pub trait Communicator: Send + Sync {
         data: &[u8],
         src: usize,
         recv_tag: u32,
-    ) -> Result<Vec<u8>>;
+    ) -> Result<Vec<u8>> {
+        let mut got = self.exchange(&[(dest, send_tag, data)], &[(src, recv_tag)])?;
+        got.pop()
+            .ok_or_else(|| CommError::Invalid("sendrecv received nothing".into()))
+    }
     /// Post all `sends` and all receives `(src, tag)` at once and wait for all of them
     /// (non-blocking underneath). Returns the received buffers in the order of `recvs`.
     fn exchange(&self, sends: &[Outgoing<'_>], recvs: &[(usize, u32)]) -> Result<Vec<Vec<u8>>>;

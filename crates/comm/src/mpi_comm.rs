@@ -9,9 +9,9 @@
 //! through these communicators (hence the serialized threading level). A blocking receive holds
 //! the lock, so two threads of one rank must not wait on each other through MPI.
 //!
-//! Point-to-point: `send` copies the buffer and posts `MPI_Isend`, keeping the request until a
-//! later call finds it complete (or `Drop` waits for it, up to [`DROP_WAIT`]), so it never
-//! blocks on the receiver.
+//! Point-to-point: `send` copies the buffer (`send_vec` takes it over) and posts `MPI_Isend`,
+//! keeping the request until a later call finds it complete (or `Drop` waits for it, up to
+//! [`DROP_WAIT`]), so it never blocks on the receiver.
 //! `exchange` posts non-blocking sends, then receives each `(source, tag)` in order with a
 //! matched probe (`MPI_Mprobe`) sized by the probed message, then waits for the sends.
 //! Variable-size collectives first exchange the byte counts, then use the `…v` collective.
@@ -126,6 +126,22 @@ impl MpiComm {
         self.comm.process_at_rank(root as mpi::Rank)
     }
 
+    /// Element-wise all-reduce of any MPI element type, in place.
+    fn allreduce<T: mpi::datatype::Equivalence + Copy>(
+        &self,
+        values: &mut [T],
+        op: ReduceOp,
+    ) -> Result<()> {
+        if values.is_empty() {
+            return Ok(());
+        }
+        count(values.len())?;
+        let _g = self.enter();
+        let send = values.to_vec();
+        self.comm.all_reduce_into(&send[..], values, system_op(op));
+        Ok(())
+    }
+
     /// Every rank's byte length, on every rank.
     fn all_lens(&self, len: usize) -> Vec<u64> {
         let mut lens = vec![0u64; self.size];
@@ -179,6 +195,10 @@ impl Communicator for MpiComm {
     }
 
     fn send(&self, dest: usize, tag: u32, data: &[u8]) -> Result<()> {
+        self.send_vec(dest, tag, data.to_vec())
+    }
+
+    fn send_vec(&self, dest: usize, tag: u32, data: Vec<u8>) -> Result<()> {
         check_rank(dest, self.size)?;
         check_user_tag(tag)?;
         count(data.len())?;
@@ -200,19 +220,6 @@ impl Communicator for MpiComm {
             .matched_probe_with_tag(tag as mpi::Tag)
             .matched_receive_vec::<u8>();
         Ok(data)
-    }
-
-    fn sendrecv(
-        &self,
-        dest: usize,
-        send_tag: u32,
-        data: &[u8],
-        src: usize,
-        recv_tag: u32,
-    ) -> Result<Vec<u8>> {
-        let mut got = self.exchange(&[(dest, send_tag, data)], &[(src, recv_tag)])?;
-        got.pop()
-            .ok_or_else(|| CommError::Mpi("sendrecv received nothing".into()))
     }
 
     fn exchange(&self, sends: &[Outgoing<'_>], recvs: &[(usize, u32)]) -> Result<Vec<Vec<u8>>> {
@@ -327,25 +334,11 @@ impl Communicator for MpiComm {
     }
 
     fn allreduce_u64(&self, values: &mut [u64], op: ReduceOp) -> Result<()> {
-        if values.is_empty() {
-            return Ok(());
-        }
-        count(values.len())?;
-        let _g = self.enter();
-        let send = values.to_vec();
-        self.comm.all_reduce_into(&send[..], values, system_op(op));
-        Ok(())
+        self.allreduce(values, op)
     }
 
     fn allreduce_f64(&self, values: &mut [f64], op: ReduceOp) -> Result<()> {
-        if values.is_empty() {
-            return Ok(());
-        }
-        count(values.len())?;
-        let _g = self.enter();
-        let send = values.to_vec();
-        self.comm.all_reduce_into(&send[..], values, system_op(op));
-        Ok(())
+        self.allreduce(values, op)
     }
 
     fn split(&self, color: Option<u32>, key: usize) -> Result<Option<Box<dyn Communicator>>> {

@@ -281,28 +281,19 @@ impl Communicator for ThreadComm {
     }
 
     fn send(&self, dest: usize, tag: u32, data: &[u8]) -> Result<()> {
+        self.send_vec(dest, tag, data.to_vec())
+    }
+
+    fn send_vec(&self, dest: usize, tag: u32, data: Vec<u8>) -> Result<()> {
         check_rank(dest, self.size())?;
         check_user_tag(tag)?;
-        self.post(dest, tag, data.to_vec())
+        self.post(dest, tag, data)
     }
 
     fn recv(&self, src: usize, tag: u32) -> Result<Vec<u8>> {
         check_rank(src, self.size())?;
         check_user_tag(tag)?;
         self.take(src, tag)
-    }
-
-    fn sendrecv(
-        &self,
-        dest: usize,
-        send_tag: u32,
-        data: &[u8],
-        src: usize,
-        recv_tag: u32,
-    ) -> Result<Vec<u8>> {
-        check_exchange(&[(dest, send_tag, data)], &[(src, recv_tag)], self.size())?;
-        self.post(dest, send_tag, data.to_vec())?;
-        self.take(src, recv_tag)
     }
 
     fn exchange(&self, sends: &[Outgoing<'_>], recvs: &[(usize, u32)]) -> Result<Vec<Vec<u8>>> {

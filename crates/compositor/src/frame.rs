@@ -1,12 +1,13 @@
 //! One frame: validate and exchange footprints (one allgather), plan every tile, gather each
 //! member's chunk, run the single-image schedule, collect at display ranks, agree on errors.
 
+use crate::image::ColorFormat;
 use crate::image::Image;
 use crate::layout::{Footprint, Layout};
 use crate::net::Net;
 use crate::plan::{plan_tiles, Contributors, TilePlan};
 use crate::single::{Group, Piece};
-use crate::sparse::{over, Op, Sparse};
+use crate::sparse::{Op, Sparse, View};
 use crate::stats::FrameStats;
 use crate::{CompositeError, Contribution, Mode, Options, TileOutput, TileSpec, FAR_DEPTH};
 use comm::{Communicator, ReduceOp};
@@ -242,7 +243,7 @@ fn run_frame(
             .position(|c| c.contains(&me))
             .map(|j| plan.members[j]);
         match owner {
-            Some(o) if o != me => net.send(o, tag(*t) + TAG_CHUNK, &s)?,
+            Some(o) if o != me => net.send(o, tag(*t) + TAG_CHUNK, &s.view())?,
             _ => {
                 kept.insert(*t, s);
             }
@@ -263,13 +264,16 @@ fn run_frame(
             .filter(|&&c| c != me)
             .map(|&c| (c, tag(t) + TAG_CHUNK, n))
             .collect();
-        let mut got = net.exchange(&[], &others)?.into_iter();
-        let imgs: Vec<Option<Sparse>> = plan.chunks[j]
+        let bufs = net.exchange(&[], &others)?;
+        let mut got = net.decode_all(&bufs, &others).into_iter();
+        let mut own = kept.remove(&t).map(View::from);
+        let imgs: Vec<Option<View<'_>>> = plan.chunks[j]
             .iter()
-            .map(|&c| if c == me { kept.remove(&t) } else { got.next() })
+            .map(|&c| if c == me { own.take() } else { got.next() })
             .collect();
         let start = net
             .blend_all(imgs, op)
+            .map(View::into_owned)
             .unwrap_or_else(|| Sparse::empty(n, net.z));
         let group = Group {
             fps,
@@ -285,7 +289,7 @@ fn run_frame(
                 if d == me {
                     finals.insert(t, pc);
                 } else {
-                    net.send(d, tag(t) + TAG_COLLECT, &pc.img)?;
+                    net.send(d, tag(t) + TAG_COLLECT, &pc.img.view())?;
                 }
             }
         }
@@ -300,8 +304,10 @@ fn run_frame(
     {
         let (layout, fps) = &geo[&t];
         let n = layout.pixels();
-        let mut color = vec![[0.0f32; 4]; n];
-        let mut depth = net.z.then(|| vec![FAR_DEPTH; n]);
+        let bg = opts.background;
+        let mut ranges: Vec<((usize, usize), Held)> = Vec::new();
+        let mut mine: Option<Sparse> = None;
+        let mut recvs = Vec::new();
         if let Some(plan) = &plans[t] {
             let group = Group {
                 fps,
@@ -310,41 +316,79 @@ fn run_frame(
                 op,
                 tag: tag(t),
             };
-            let mut pieces: Vec<(usize, Option<Sparse>)> = Vec::new();
-            let mut recvs = Vec::new();
-            for (i, range) in plan
-                .schedule
-                .final_pieces(plan.members.len(), n)
+            let pieces = plan.schedule.final_pieces(plan.members.len(), n);
+            for (i, (lo, hi)) in pieces
                 .into_iter()
                 .enumerate()
+                .filter_map(|(i, r)| Some((i, r?)))
             {
-                let Some((lo, hi)) = range else { continue };
-                if !group.touches(&plan.chunks, lo, hi) {
-                    continue;
-                }
-                if plan.members[i] == me {
-                    pieces.push((lo, finals.remove(&t).map(|pc| pc.img)));
+                // Which image holds the range: none (known empty), mine, or a receive.
+                let src = if !group.touches(&plan.chunks, lo, hi) {
+                    Held::Empty
+                } else if plan.members[i] == me {
+                    mine = finals.remove(&t).map(|pc| pc.img);
+                    Held::Mine
                 } else {
                     recvs.push((plan.members[i], tag(t) + TAG_COLLECT, hi - lo));
-                    pieces.push((lo, None));
-                }
+                    Held::Received(recvs.len() - 1)
+                };
+                ranges.push(((lo, hi), src));
             }
-            let mut got = net.exchange(&[], &recvs)?.into_iter();
-            let t0 = Instant::now();
-            for (lo, img) in pieces {
-                if let Some(img) = img.or_else(|| got.next()) {
-                    layout.write(lo, &img, &mut color, depth.as_deref_mut());
-                }
-            }
-            net.stats.blend_s += t0.elapsed().as_secs_f64();
         }
+        let bufs = net.exchange(&[], &recvs)?;
+        let got = net.decode_all(&bufs, &recvs);
         let t0 = Instant::now();
-        let bg = opts.background;
-        color.iter_mut().for_each(|c| *c = over(*c, bg));
-        let image = Image::from_rgba_f32(spec.rect, opts.format, &color, depth)
-            .map_err(|msg| CompositeError::Invalid { rank: me, msg })?;
+        // Each pixel is written once (the background applied once, under everything) when
+        // the final pieces cover the tile, as every schedule's do; otherwise fill first.
+        let covered = ranges.iter().map(|r| r.0 .1 - r.0 .0).sum::<usize>() == n;
+        let mut color = if covered {
+            vec![0u8; n * opts.format.bytes_per_pixel()]
+        } else {
+            background_bytes(opts.format, bg, n)
+        };
+        let mut depth = net.z.then(|| vec![FAR_DEPTH; n]);
+        let own = mine.as_ref().map(Sparse::view);
+        for (range, src) in ranges {
+            let img = match src {
+                Held::Mine => own.as_ref(),
+                Held::Received(k) => got.get(k),
+                Held::Empty => None,
+            };
+            layout.write_final(
+                range,
+                img,
+                bg,
+                opts.format,
+                &mut color,
+                depth.as_deref_mut(),
+            );
+        }
         net.stats.blend_s += t0.elapsed().as_secs_f64();
+        let image = Image {
+            rect: spec.rect,
+            format: opts.format,
+            color,
+            depth,
+        };
         out.push(TileOutput { id: spec.id, image });
     }
     Ok(out)
+}
+
+/// Where the display rank finds a final piece.
+enum Held {
+    /// Known empty (no contributor touches its range).
+    Empty,
+    /// This rank composited it.
+    Mine,
+    /// The `k`-th receive.
+    Received(usize),
+}
+
+/// `n` pixels of the background `bg` in `format`.
+fn background_bytes(format: ColorFormat, bg: [f32; 4], n: usize) -> Vec<u8> {
+    let bpp = format.bytes_per_pixel();
+    let mut px = [0u8; 16];
+    format.write_px(bg, &mut px[..bpp]);
+    px[..bpp].repeat(n)
 }

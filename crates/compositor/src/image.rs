@@ -42,14 +42,43 @@ impl ColorFormat {
 
     /// Append one pixel in this format (little-endian channels).
     pub(crate) fn put(self, px: [f32; 4], out: &mut Vec<u8>) {
+        let mut b = [0u8; 16];
+        let n = self.bytes_per_pixel();
+        self.write_px(px, &mut b[..n]);
+        out.extend_from_slice(&b[..n]);
+    }
+
+    /// Write one pixel into exactly `bytes_per_pixel()` bytes.
+    #[inline]
+    pub(crate) fn write_px(self, px: [f32; 4], dst: &mut [u8]) {
         match self {
-            ColorFormat::Rgba32F => px
-                .iter()
-                .for_each(|c| out.extend_from_slice(&c.to_le_bytes())),
-            ColorFormat::Rgba16F => px
-                .iter()
-                .for_each(|c| out.extend_from_slice(&f16::from_f32(*c).to_le_bytes())),
-            ColorFormat::Rgba8 => px.iter().for_each(|c| out.push(quantize8(*c))),
+            ColorFormat::Rgba32F => {
+                for (c, d) in px.iter().zip(dst.chunks_exact_mut(4)) {
+                    d.copy_from_slice(&c.to_le_bytes());
+                }
+            }
+            ColorFormat::Rgba16F => {
+                for (c, d) in px.iter().zip(dst.chunks_exact_mut(2)) {
+                    d.copy_from_slice(&f16::from_f32(*c).to_le_bytes());
+                }
+            }
+            ColorFormat::Rgba8 => {
+                for (c, d) in px.iter().zip(dst) {
+                    *d = quantize8(*c);
+                }
+            }
+        }
+    }
+
+    /// Write `px` into exactly `px.len() · bytes_per_pixel()` bytes (a straight copy for
+    /// RGBA32F on little-endian machines).
+    pub(crate) fn write_slice(self, px: &[[f32; 4]], dst: &mut [u8]) {
+        if self == ColorFormat::Rgba32F && cfg!(target_endian = "little") {
+            dst.copy_from_slice(bytemuck::cast_slice(px));
+        } else {
+            for (p, d) in px.iter().zip(dst.chunks_exact_mut(self.bytes_per_pixel())) {
+                self.write_px(*p, d);
+            }
         }
     }
 
@@ -76,13 +105,14 @@ impl ColorFormat {
         px
     }
 
-    /// Append many pixels (a straight copy for RGBA32F on little-endian machines).
+    /// Append many pixels.
     pub(crate) fn put_all(self, px: &[[f32; 4]], out: &mut Vec<u8>) {
-        out.reserve(px.len() * self.bytes_per_pixel());
         if self == ColorFormat::Rgba32F && cfg!(target_endian = "little") {
             out.extend_from_slice(bytemuck::cast_slice(px));
         } else {
-            px.iter().for_each(|p| self.put(*p, out));
+            let start = out.len();
+            out.resize(start + px.len() * self.bytes_per_pixel(), 0);
+            self.write_slice(px, &mut out[start..]);
         }
     }
 

@@ -2,8 +2,9 @@
 //! contiguous range of pixels samples the whole tile); footprints in that order; conversion
 //! between images and the sparse pixel ranges that strategies split.
 
-use crate::image::Image;
-use crate::sparse::{Builder, Sparse};
+use crate::image::{ColorFormat, Image};
+use crate::runs::Builder;
+use crate::sparse::{over, Sparse, View};
 use crate::FAR_DEPTH;
 use geom::Rect;
 
@@ -64,8 +65,9 @@ impl Layout {
             (img.rect.y - tile.y) as usize,
         );
         let (fw, fh) = (img.rect.w as usize, img.rect.h as usize);
-        let mut b = Builder::new(z);
-        let depth = img.depth.as_deref();
+        let mut b = Builder::with_capacity(z, fw * fh);
+        let depth = img.depth.as_deref().filter(|_| z);
+        let pb = img.format.bytes_per_pixel();
         for &row in &self.slot_row {
             let row = row as usize;
             if row < fy0 || row >= fy0 + fh {
@@ -74,39 +76,111 @@ impl Layout {
             }
             b.skip(fx0);
             let base = (row - fy0) * fw;
-            let pb = img.format.bytes_per_pixel();
-            let c = img.format.get_all(&img.color[base * pb..(base + fw) * pb]);
-            match depth.filter(|_| z) {
+            let bytes = &img.color[base * pb..(base + fw) * pb];
+            let scratch;
+            // RGBA32F rows are read in place; other formats are converted once.
+            let c: &[[f32; 4]] = match bytemuck::try_cast_slice(bytes) {
+                Ok(c) if img.format == ColorFormat::Rgba32F && cfg!(target_endian = "little") => c,
+                _ => {
+                    scratch = img.format.get_all(bytes);
+                    &scratch
+                }
+            };
+            match depth {
                 Some(d) => {
                     let d = &d[base..base + fw];
-                    b.push_filtered(&c, Some(d), |i| d[i] < FAR_DEPTH);
+                    b.push_filtered(c, Some(d), d, |&v| v < FAR_DEPTH);
                 }
-                None => b.push_filtered(&c, None, |i| c[i][3] > 0.0),
+                None => b.push_filtered(c, None, c, |p| p[3] > 0.0),
             }
             b.skip(self.w - fx0 - fw);
         }
         b.finish()
     }
 
-    /// Write the active pixels of `piece` (starting at linear index `lo`) into row-major
-    /// buffers of the tile.
-    pub(crate) fn write(
-        &self,
-        lo: usize,
-        piece: &Sparse,
-        color: &mut [[f32; 4]],
-        depth: Option<&mut [f32]>,
-    ) {
-        let mut depth = depth;
-        piece.for_each_active(|off, c, d| {
-            let i = lo + off;
+    /// Call `f(at, k, take)` for each row span of the linear range `lo..lo + len`: `take`
+    /// pixels from row-major index `at`, the `k`-th to `k + take`-th of the range.
+    fn spans(&self, lo: usize, len: usize, mut f: impl FnMut(usize, usize, usize)) {
+        let (mut i, mut k) = (lo, 0usize);
+        while k < len {
             let (slot, x) = (i / self.w, i % self.w);
-            let at = self.slot_row[slot] as usize * self.w + x;
-            color[at] = c;
+            let take = (self.w - x).min(len - k);
+            f(self.slot_row[slot] as usize * self.w + x, k, take);
+            i += take;
+            k += take;
+        }
+    }
+
+    /// `len` pixels of the background (encoded as `bg_px`, depth at the far plane) from
+    /// linear index `from`.
+    fn fill_background(
+        &self,
+        (from, len): (usize, usize),
+        bg_px: &[u8],
+        color: &mut [u8],
+        mut depth: Option<&mut [f32]>,
+    ) {
+        let bpp = bg_px.len();
+        self.spans(from, len, |at, _, take| {
+            color[at * bpp..(at + take) * bpp]
+                .chunks_exact_mut(bpp)
+                .for_each(|o| o.copy_from_slice(bg_px));
             if let Some(dv) = depth.as_deref_mut() {
-                dv[at] = d;
+                dv[at..at + take].fill(FAR_DEPTH);
             }
         });
+    }
+
+    /// Write the final pixels of the linear range `lo..hi` into the tile's row-major colour
+    /// bytes in `format` (and depths): `piece`'s active pixels over `bg`, and `bg` (depth at the
+    /// far plane) for the rest, so that each pixel is written once. `piece` (`None`: known
+    /// empty) covers exactly `lo..hi`.
+    pub(crate) fn write_final(
+        &self,
+        (lo, hi): (usize, usize),
+        piece: Option<&View<'_>>,
+        bg: [f32; 4],
+        format: ColorFormat,
+        color: &mut [u8],
+        mut depth: Option<&mut [f32]>,
+    ) {
+        let bpp = format.bytes_per_pixel();
+        let mut bg_px = [0u8; 16];
+        format.write_px(bg, &mut bg_px[..bpp]);
+        let bg_px = &bg_px[..bpp];
+        let Some(piece) = piece else {
+            self.fill_background((lo, hi - lo), bg_px, color, depth);
+            return;
+        };
+        let (mut off, mut k0) = (0usize, 0usize);
+        for r in piece.runs.iter() {
+            let (gap, a) = (r[0] as usize, r[1] as usize);
+            self.fill_background((lo + off, gap), bg_px, color, depth.as_deref_mut());
+            off += gap;
+            let c = &piece.color[k0..k0 + a];
+            let d = piece.depth.as_deref().map(|d| &d[k0..k0 + a]);
+            self.spans(lo + off, a, |at, k, take| {
+                let dst = &mut color[at * bpp..(at + take) * bpp];
+                let src = &c[k..k + take];
+                match bytemuck::try_cast_slice_mut::<u8, [f32; 4]>(dst) {
+                    Ok(px) if format == ColorFormat::Rgba32F && cfg!(target_endian = "little") => {
+                        px.iter_mut().zip(src).for_each(|(o, c)| *o = over(*c, bg));
+                    }
+                    _ => {
+                        for (px, out) in src.iter().zip(dst.chunks_exact_mut(bpp)) {
+                            format.write_px(over(*px, bg), out);
+                        }
+                    }
+                }
+                if let (Some(dv), Some(d)) = (depth.as_deref_mut(), d) {
+                    dv[at..at + take].copy_from_slice(&d[k..k + take]);
+                }
+            });
+            off += a;
+            k0 += a;
+        }
+        let rest = (hi - lo).saturating_sub(off);
+        self.fill_background((lo + off, rest), bg_px, color, depth);
     }
 }
 
@@ -147,7 +221,6 @@ impl Footprint {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::image::ColorFormat;
 
     #[test]
     fn interlace_is_a_permutation_that_spreads() {
@@ -197,8 +270,10 @@ mod tests {
         let l = Layout::new(5, 4, true).unwrap();
         let s = l.sparse_of(&tile, &img, false);
         assert_eq!((s.len(), s.active()), (20, 5));
-        let mut out = vec![[0.0; 4]; 20];
-        l.write(0, &s, &mut out, None);
+        let f = ColorFormat::Rgba32F;
+        let mut bytes = vec![7u8; 20 * f.bytes_per_pixel()];
+        l.write_final((0, 20), Some(&s.view()), [0.0; 4], f, &mut bytes, None);
+        let out = f.get_all(&bytes);
         for y in 0..4 {
             for x in 0..5 {
                 let want = if (1..3).contains(&y) && (1..4).contains(&x) {

@@ -5,6 +5,12 @@
 //! final tile, background applied once underneath. Images travel as sparse run-length images
 //! (runs of inactive/active pixel counts, active pixels only, dense fallback, optional lz4).
 //!
+//! Data movement per frame: a contribution is read once into its sparse form; the pieces a
+//! strategy splits off borrow its pixels; each message is written in one pass (header, runs,
+//! pixels) and handed to the communicator without a further copy; received RGBA32F messages
+//! are blended in place (no decoding copy); the display rank writes each pixel of the final
+//! tile once, background included.
+//!
 //! Conventions: colours are premultiplied; over is `C = C_front + (1 − α_front)·C_back`. In
 //! over mode a pixel is inactive when its alpha is 0; in z mode when its depth is not nearer
 //! than [`FAR_DEPTH`] (nearest depth wins; exact ties go to the larger colour, so the result
@@ -18,7 +24,9 @@ mod image;
 mod layout;
 mod net;
 mod plan;
+mod pool;
 pub mod reference;
+mod runs;
 mod single;
 mod sparse;
 mod stats;

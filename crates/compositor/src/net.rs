@@ -1,13 +1,28 @@
 //! Image messages over the communicator: encoding, counting bytes and messages, timing, and
 //! turning a bad message into a deferred error (the frame finishes, then fails everywhere).
+//! Received images are read in place where the wire layout allows ([`decode_view`]).
 
 use crate::image::ColorFormat;
-use crate::sparse::Sparse;
+use crate::pool;
+use crate::sparse::{Op, Sparse, View};
 use crate::stats::FrameStats;
-use crate::wire::{decode_sparse, encode_sparse};
+use crate::wire::{decode_view, encode_view};
 use crate::CompositeError;
 use comm::Communicator;
 use std::time::Instant;
+
+/// A receive: `(source rank, tag, pixel count)`.
+pub(crate) type Recv = (usize, u32, usize);
+
+/// Received messages, in the order asked for; their buffers go back to the thread's pool
+/// (to carry the next messages sent) when dropped.
+pub(crate) struct Messages(Vec<Vec<u8>>);
+
+impl Drop for Messages {
+    fn drop(&mut self) {
+        self.0.drain(..).for_each(pool::give_bytes);
+    }
+}
 
 pub(crate) struct Net<'a> {
     pub(crate) comm: &'a dyn Communicator,
@@ -31,43 +46,49 @@ impl<'a> Net<'a> {
         }
     }
 
-    fn encode(&mut self, s: &Sparse) -> Vec<u8> {
+    fn encode(&mut self, s: &View<'_>) -> Vec<u8> {
         let t = Instant::now();
-        let b = encode_sparse(s, self.format, self.lz4);
+        let b = encode_view(s, self.format, self.lz4);
         self.stats.compress_s += t.elapsed().as_secs_f64();
         self.stats.bytes_sent += b.len() as u64;
         self.stats.messages_sent += 1;
         b
     }
 
-    fn decode(&mut self, from: usize, bytes: &[u8], len: usize) -> Sparse {
+    fn decode<'b>(&mut self, from: usize, bytes: &'b [u8], len: usize) -> View<'b> {
         let t = Instant::now();
         self.stats.bytes_received += bytes.len() as u64;
         self.stats.messages_received += 1;
-        let s = match decode_sparse(bytes, len, self.z) {
+        let s = match decode_view(bytes, len, self.z) {
             Ok(s) => s,
             Err(msg) => {
                 self.deferred
                     .get_or_insert(CompositeError::Decode { from, msg });
-                Sparse::empty(len, self.z)
+                Sparse::empty(len, self.z).into()
             }
         };
         self.stats.compress_s += t.elapsed().as_secs_f64();
         s
     }
 
-    /// Send one image (buffered; never waits for the receiver).
-    pub(crate) fn send(&mut self, dest: usize, tag: u32, s: &Sparse) -> Result<(), CompositeError> {
+    /// Send one image (buffered; never waits for the receiver; the message is not copied).
+    pub(crate) fn send(
+        &mut self,
+        dest: usize,
+        tag: u32,
+        s: &View<'_>,
+    ) -> Result<(), CompositeError> {
         let b = self.encode(s);
-        Ok(self.comm.send(dest, tag, &b)?)
+        Ok(self.comm.send_vec(dest, tag, b)?)
     }
 
-    /// Post `sends` and receives `(src, tag, pixel count)` at once; images in `recvs` order.
+    /// Post `sends` and the receives `recvs` at once; the messages in `recvs` order (read them
+    /// with [`Net::decode_all`]). The send buffers go back to the pool once sent.
     pub(crate) fn exchange(
         &mut self,
-        sends: &[(usize, u32, &Sparse)],
-        recvs: &[(usize, u32, usize)],
-    ) -> Result<Vec<Sparse>, CompositeError> {
+        sends: &[(usize, u32, &View<'_>)],
+        recvs: &[Recv],
+    ) -> Result<Messages, CompositeError> {
         let bufs: Vec<(usize, u32, Vec<u8>)> = sends
             .iter()
             .map(|&(d, t, s)| (d, t, self.encode(s)))
@@ -82,6 +103,7 @@ impl<'a> Net<'a> {
         } else {
             self.comm.exchange(&out, &want)?
         };
+        bufs.into_iter().for_each(|(_, _, b)| pool::give_bytes(b));
         if got.len() != recvs.len() {
             return Err(CompositeError::Comm(comm::CommError::Invalid(format!(
                 "{} messages for {} receives",
@@ -89,32 +111,53 @@ impl<'a> Net<'a> {
                 recvs.len()
             ))));
         }
-        Ok(got
+        Ok(Messages(got))
+    }
+
+    /// The images in messages `bufs` received for `recvs`.
+    pub(crate) fn decode_all<'b>(&mut self, bufs: &'b Messages, recvs: &[Recv]) -> Vec<View<'b>> {
+        bufs.0
             .iter()
             .zip(recvs)
             .map(|(b, &(src, _, len))| self.decode(src, b, len))
-            .collect())
+            .collect()
+    }
+
+    /// Receive one image from each of `recvs` and blend each behind `front`, in order.
+    pub(crate) fn receive_behind(
+        &mut self,
+        front: Sparse,
+        recvs: &[Recv],
+        op: Op,
+    ) -> Result<Sparse, CompositeError> {
+        let bufs = self.exchange(&[], recvs)?;
+        let mut acc = front;
+        for back in self.decode_all(&bufs, recvs) {
+            let next = self.blend(&acc.view(), &back, op);
+            acc = next;
+        }
+        Ok(acc)
     }
 
     /// Blend, timed.
-    pub(crate) fn blend(&mut self, front: Sparse, back: Sparse, op: crate::sparse::Op) -> Sparse {
+    pub(crate) fn blend(&mut self, front: &View<'_>, back: &View<'_>, op: Op) -> Sparse {
         let t = Instant::now();
-        let r = Sparse::blend(&front, &back, op);
+        let r = View::blend(front, back, op);
         self.stats.blend_s += t.elapsed().as_secs_f64();
         r
     }
 
     /// Blend a front-to-back list of optional images (`None`: known empty).
-    pub(crate) fn blend_all(
+    pub(crate) fn blend_all<'b>(
         &mut self,
-        imgs: impl IntoIterator<Item = Option<Sparse>>,
-        op: crate::sparse::Op,
-    ) -> Option<Sparse> {
-        let mut acc: Option<Sparse> = None;
+        imgs: impl IntoIterator<Item = Option<View<'b>>>,
+        op: Op,
+    ) -> Option<View<'b>> {
+        let mut acc: Option<View<'b>> = None;
         for img in imgs.into_iter().flatten() {
             acc = Some(match acc {
                 None => img,
-                Some(a) => self.blend(a, img, op),
+                Some(a) => self.blend(&a, &img, op).into(),
             });
         }
         acc

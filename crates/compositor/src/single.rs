@@ -5,7 +5,7 @@
 use crate::layout::Footprint;
 use crate::net::Net;
 use crate::plan::{floor_log2, part, radix_piece, telescope_parts, Schedule};
-use crate::sparse::{Op, Sparse};
+use crate::sparse::{Op, Sparse, View};
 use crate::CompositeError;
 
 /// Tag offsets inside a tile's tag block.
@@ -21,6 +21,15 @@ pub(crate) struct Group<'a> {
     pub(crate) n: usize,
     pub(crate) op: Op,
     pub(crate) tag: u32,
+}
+
+/// The members running one schedule, as seen from member `me`: their global ranks and the
+/// contributors each starts with.
+#[derive(Clone, Copy)]
+struct Team<'s> {
+    ranks: &'s [usize],
+    srcs: &'s [Vec<usize>],
+    me: usize,
 }
 
 /// A piece of a tile: pixel range `lo..hi` and its image.
@@ -62,66 +71,67 @@ impl Group<'_> {
             hi: self.n,
             img,
         };
+        let team = Team { ranks, srcs, me };
         match schedule {
-            Schedule::Radix(f) => self
-                .radix(net, ranks, srcs, me, whole, f, self.tag + TAG_ROUND)
-                .map(Some),
-            Schedule::Telescope => self.telescope(net, ranks, srcs, me, whole),
-            Schedule::Fold => self.fold(net, ranks, srcs, me, whole),
-            Schedule::Tree => self.tree(net, ranks, srcs, me, whole),
+            Schedule::Radix(f) => self.radix(net, team, whole, f).map(Some),
+            Schedule::Telescope => self.telescope(net, team, whole),
+            Schedule::Fold => self.fold(net, team, whole),
+            Schedule::Tree => self.tree(net, team, whole),
         }
     }
 
-    /// Radix-k rounds `factors` over `ranks`, starting from the whole tile.
-    #[allow(clippy::too_many_arguments)]
+    /// Radix-k rounds `factors` over the team, starting from the whole tile.
     fn radix(
         &self,
         net: &mut Net<'_>,
-        ranks: &[usize],
-        srcs: &[Vec<usize>],
-        me: usize,
+        team: Team<'_>,
         start: Piece,
         factors: &[usize],
-        tag: u32,
     ) -> Result<Piece, CompositeError> {
+        let Team { ranks, srcs, me } = team;
         let mut cur = start;
         let (mut q, mut k, mut stride) = (0usize, 1usize, 1usize);
         for (r, &f) in factors.iter().enumerate() {
-            let tag = tag + r as u32;
+            let tag = self.tag + TAG_ROUND + r as u32;
             let d = (me / stride) % f;
             let base = me - d * stride;
             let ranges: Vec<(usize, usize)> =
                 (0..f).map(|j| part(self.n, q * f + j, k * f)).collect();
             let cuts: Vec<usize> = ranges[1..].iter().map(|x| x.0 - cur.lo).collect();
-            let mut pieces: Vec<Option<Sparse>> =
-                cur.img.split(&cuts).into_iter().map(Some).collect();
             let block = |i: usize| &srcs[(i / stride) * stride..((i / stride) + 1) * stride];
             let mine = block(me);
-            let mut sends = Vec::new();
-            let mut recvs = Vec::new();
-            for j in (0..f).filter(|&j| j != d) {
-                let other = base + j * stride;
-                if self.touches(mine, ranges[j].0, ranges[j].1) {
-                    if let Some(p) = &pieces[j] {
-                        sends.push((ranks[other], tag, p));
+            let len = ranges[d].1 - ranges[d].0;
+            let img = {
+                let whole = cur.img.view();
+                // The pieces borrow `cur`'s pixels: nothing is copied before encoding.
+                let mut pieces: Vec<Option<View<'_>>> =
+                    whole.split(&cuts).into_iter().map(Some).collect();
+                let mut sends = Vec::new();
+                let mut recvs = Vec::new();
+                let mut slot_of = Vec::new();
+                for j in (0..f).filter(|&j| j != d) {
+                    let other = base + j * stride;
+                    if self.touches(mine, ranges[j].0, ranges[j].1) {
+                        if let Some(p) = &pieces[j] {
+                            sends.push((ranks[other], tag, p));
+                        }
+                    }
+                    if self.touches(block(other), ranges[d].0, ranges[d].1) {
+                        recvs.push((ranks[other], tag, len));
+                        slot_of.push(j);
                     }
                 }
-                if self.touches(block(other), ranges[d].0, ranges[d].1) {
-                    recvs.push((ranks[other], tag, ranges[d].1 - ranges[d].0, j));
+                let bufs = net.exchange(&sends, &recvs)?;
+                let got = net.decode_all(&bufs, &recvs);
+                let mut slots: Vec<Option<View<'_>>> = (0..f).map(|_| None).collect();
+                slots[d] = pieces[d].take();
+                for (img, &j) in got.into_iter().zip(&slot_of) {
+                    slots[j] = Some(img);
                 }
-            }
-            let want: Vec<(usize, u32, usize)> = recvs.iter().map(|x| (x.0, x.1, x.2)).collect();
-            let got = net.exchange(&sends, &want)?;
-            let own = pieces[d].take();
-            let mut slots: Vec<Option<Sparse>> = (0..f).map(|_| None).collect();
-            slots[d] = own;
-            for (img, rv) in got.into_iter().zip(&recvs) {
-                slots[rv.3] = Some(img);
-            }
-            let len = ranges[d].1 - ranges[d].0;
-            let img = net
-                .blend_all(slots, self.op)
-                .unwrap_or_else(|| Sparse::empty(len, self.op == Op::Z));
+                net.blend_all(slots, self.op)
+                    .map(View::into_owned)
+                    .unwrap_or_else(|| Sparse::empty(len, self.op == Op::Z))
+            };
             cur = Piece {
                 lo: ranges[d].0,
                 hi: ranges[d].1,
@@ -134,16 +144,47 @@ impl Group<'_> {
         Ok(cur)
     }
 
+    /// Send `img` to `to` on `tag` unless the contributors `srcs` leave it known empty.
+    fn give(
+        &self,
+        net: &mut Net<'_>,
+        to: usize,
+        tag: u32,
+        srcs: &[Vec<usize>],
+        img: &Sparse,
+    ) -> Result<(), CompositeError> {
+        if self.touches(srcs, 0, self.n) {
+            net.exchange(&[(to, tag, &img.view())], &[])?;
+        }
+        Ok(())
+    }
+
+    /// Blend `from`'s image of `cur`'s range (sent on `tag`) behind `cur`, unless the
+    /// contributors `srcs` leave it known empty.
+    fn take_behind(
+        &self,
+        net: &mut Net<'_>,
+        from: usize,
+        tag: u32,
+        srcs: &[Vec<usize>],
+        cur: &mut Piece,
+    ) -> Result<(), CompositeError> {
+        if self.touches(srcs, cur.lo, cur.hi) {
+            let front = std::mem::replace(&mut cur.img, Sparse::empty(0, false));
+            cur.img = net.receive_behind(front, &[(from, tag, cur.hi - cur.lo)], self.op)?;
+        }
+        Ok(())
+    }
+
     /// Binary swap inside each power-of-two part, then each part's pieces telescoped into
     /// the part before it (parts are in view order, so the later part lies behind).
     fn telescope(
         &self,
         net: &mut Net<'_>,
-        ranks: &[usize],
-        srcs: &[Vec<usize>],
-        me: usize,
+        team: Team<'_>,
         whole: Piece,
     ) -> Result<Option<Piece>, CompositeError> {
+        let Team { ranks, srcs, me } = team;
         let sizes = telescope_parts(ranks.len());
         let offs: Vec<usize> = sizes
             .iter()
@@ -156,15 +197,12 @@ impl Group<'_> {
         let pi = offs.iter().rposition(|&o| o <= me).unwrap_or(0);
         let (off, size) = (offs[pi], sizes[pi]);
         let fac = |s: usize| vec![2usize; floor_log2(s)];
-        let mut cur = self.radix(
-            net,
-            &ranks[off..off + size],
-            &srcs[off..off + size],
-            me - off,
-            whole,
-            &fac(size),
-            self.tag + TAG_ROUND,
-        )?;
+        let part_team = Team {
+            ranks: &ranks[off..off + size],
+            srcs: &srcs[off..off + size],
+            me: me - off,
+        };
+        let mut cur = self.radix(net, part_team, whole, &fac(size))?;
         for i in (1..sizes.len()).rev() {
             if pi != i && pi != i - 1 {
                 continue;
@@ -183,8 +221,9 @@ impl Group<'_> {
                     .map(|t| part(self.n, qb * ratio + t, a_size))
                     .collect();
                 let cuts: Vec<usize> = ranges[1..].iter().map(|x| x.0 - cur.lo).collect();
-                let pieces = cur.img.split(&cuts);
-                let sends: Vec<(usize, u32, &Sparse)> = (0..ratio)
+                let whole = cur.img.view();
+                let pieces = whole.split(&cuts);
+                let sends: Vec<(usize, u32, &View<'_>)> = (0..ratio)
                     .filter(|&t| self.touches(tail, ranges[t].0, ranges[t].1))
                     .map(|t| {
                         (
@@ -198,13 +237,8 @@ impl Group<'_> {
                 return Ok(None);
             }
             let qa = radix_piece(me - a_off, &fa).0;
-            if self.touches(tail, cur.lo, cur.hi) {
-                let from = ranks[b_off + holder(qa / ratio, b_size, &fb)];
-                let got = net.exchange(&[], &[(from, tag, cur.hi - cur.lo)])?;
-                if let Some(back) = got.into_iter().next() {
-                    cur.img = net.blend(cur.img, back, self.op);
-                }
-            }
+            let from = ranks[b_off + holder(qa / ratio, b_size, &fb)];
+            self.take_behind(net, from, tag, tail, &mut cur)?;
         }
         Ok(Some(cur))
     }
@@ -213,28 +247,20 @@ impl Group<'_> {
     fn fold(
         &self,
         net: &mut Net<'_>,
-        ranks: &[usize],
-        srcs: &[Vec<usize>],
-        me: usize,
+        team: Team<'_>,
         mut whole: Piece,
     ) -> Result<Option<Piece>, CompositeError> {
+        let Team { ranks, srcs, me } = team;
         let g = ranks.len();
         let p2 = 1usize << floor_log2(g);
         let extra = g - p2;
         let tag = self.tag + TAG_FOLD;
         if me < 2 * extra {
             if me % 2 == 1 {
-                if self.touches(&srcs[me..=me], 0, self.n) {
-                    net.exchange(&[(ranks[me - 1], tag, &whole.img)], &[])?;
-                }
+                self.give(net, ranks[me - 1], tag, &srcs[me..=me], &whole.img)?;
                 return Ok(None);
             }
-            if self.touches(&srcs[me + 1..=me + 1], 0, self.n) {
-                let got = net.exchange(&[], &[(ranks[me + 1], tag, self.n)])?;
-                if let Some(back) = got.into_iter().next() {
-                    whole.img = net.blend(whole.img, back, self.op);
-                }
-            }
+            self.take_behind(net, ranks[me + 1], tag, &srcs[me + 1..=me + 1], &mut whole)?;
         }
         let kept: Vec<usize> = (0..extra).map(|j| 2 * j).chain(2 * extra..g).collect();
         let kranks: Vec<usize> = kept.iter().map(|&i| ranks[i]).collect();
@@ -248,43 +274,40 @@ impl Group<'_> {
                 }
             })
             .collect();
-        let kme = kept.iter().position(|&i| i == me).unwrap_or(0);
-        self.radix(
-            net,
-            &kranks,
-            &ksrcs,
-            kme,
-            whole,
-            &vec![2; floor_log2(p2)],
-            self.tag + TAG_ROUND,
-        )
-        .map(Some)
+        let kept_team = Team {
+            ranks: &kranks,
+            srcs: &ksrcs,
+            me: kept.iter().position(|&i| i == me).unwrap_or(0),
+        };
+        self.radix(net, kept_team, whole, &vec![2; floor_log2(p2)])
+            .map(Some)
     }
 
     /// Binary tree of whole images: in round r, member i (i mod 2^(r+1) = 2^r) sends to i − 2^r.
     fn tree(
         &self,
         net: &mut Net<'_>,
-        ranks: &[usize],
-        srcs: &[Vec<usize>],
-        me: usize,
+        team: Team<'_>,
         mut whole: Piece,
     ) -> Result<Option<Piece>, CompositeError> {
+        let Team { ranks, srcs, me } = team;
         let g = ranks.len();
         let (mut s, mut r) = (1usize, 0u32);
         while s < g {
             let tag = self.tag + TAG_ROUND + r;
             if me % (2 * s) == s {
-                if self.touches(&srcs[me..(me + s).min(g)], 0, self.n) {
-                    net.exchange(&[(ranks[me - s], tag, &whole.img)], &[])?;
-                }
+                self.give(
+                    net,
+                    ranks[me - s],
+                    tag,
+                    &srcs[me..(me + s).min(g)],
+                    &whole.img,
+                )?;
                 return Ok(None);
             }
-            if me + s < g && self.touches(&srcs[me + s..(me + 2 * s).min(g)], 0, self.n) {
-                let got = net.exchange(&[], &[(ranks[me + s], tag, self.n)])?;
-                if let Some(back) = got.into_iter().next() {
-                    whole.img = net.blend(whole.img, back, self.op);
-                }
+            if me + s < g {
+                let from = &srcs[me + s..(me + 2 * s).min(g)];
+                self.take_behind(net, ranks[me + s], tag, from, &mut whole)?;
             }
             s *= 2;
             r += 1;

@@ -1,6 +1,10 @@
 //! Sparse images: runs of (inactive, active) pixel counts over a range of pixels, with the
 //! active pixels only; split, concatenated and blended run by run, never decompressed.
 
+use crate::pool;
+use crate::runs::{Builder, Cursor, Runs};
+use std::borrow::Cow;
+
 /// How two active pixels combine.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Op {
@@ -20,6 +24,16 @@ pub struct Sparse {
     pub(crate) runs: Vec<[u32; 2]>,
     pub(crate) color: Vec<[f32; 4]>,
     pub(crate) depth: Option<Vec<f32>>,
+}
+
+/// A sparse image whose runs and pixels may be borrowed: from a [`Sparse`] (a piece cut out
+/// of it by [`View::split`] shares its pixels) or from a received message's bytes.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct View<'a> {
+    pub(crate) len: usize,
+    pub(crate) runs: Cow<'a, [[u32; 2]]>,
+    pub(crate) color: Cow<'a, [[f32; 4]]>,
+    pub(crate) depth: Option<Cow<'a, [f32]>>,
 }
 
 impl Sparse {
@@ -55,45 +69,20 @@ impl Sparse {
 
     /// Visit every active pixel: `(offset, colour, depth)`.
     pub fn for_each_active(&self, mut f: impl FnMut(usize, [f32; 4], f32)) {
-        let mut off = 0usize;
-        let mut k = 0usize;
-        for r in &self.runs {
-            off += r[0] as usize;
-            for _ in 0..r[1] {
-                let d = self.depth.as_ref().map_or(0.0, |d| d[k]);
-                f(off, self.color[k], d);
-                off += 1;
-                k += 1;
+        self.view().for_each_run(|off, c, d| {
+            for (k, px) in c.iter().enumerate() {
+                f(off + k, *px, d.map_or(0.0, |d| d[k]));
             }
-        }
+        });
     }
 
     /// Split into consecutive parts at the increasing offsets `cuts` (each in `0..=len`).
     pub fn split(&self, cuts: &[usize]) -> Vec<Sparse> {
-        let mut cur = Cursor::new(self);
-        let mut out = Vec::with_capacity(cuts.len() + 1);
-        let mut at = 0usize;
-        for end in cuts.iter().copied().chain(std::iter::once(self.len)) {
-            let mut b = Builder::new(self.has_depth());
-            let mut need = end.saturating_sub(at);
-            at = at.max(end);
-            while need > 0 {
-                let (active, n) = cur.peek();
-                let take = n.min(need);
-                if active {
-                    b.push_slice(
-                        &self.color[cur.px..cur.px + take],
-                        self.depth_slice(cur.px, take),
-                    );
-                } else {
-                    b.skip(take);
-                }
-                cur.advance(take);
-                need -= take;
-            }
-            out.push(b.finish());
-        }
-        out
+        self.view()
+            .split(cuts)
+            .into_iter()
+            .map(View::into_owned)
+            .collect()
     }
 
     /// Concatenate consecutive parts into one.
@@ -101,32 +90,123 @@ impl Sparse {
         let with_depth = parts.first().is_some_and(Sparse::has_depth);
         let mut b = Builder::new(with_depth);
         for p in parts {
-            let mut k = 0usize;
-            for r in &p.runs {
-                b.skip(r[0] as usize);
-                let a = r[1] as usize;
-                b.push_slice(&p.color[k..k + a], p.depth_slice(k, a));
-                k += a;
-            }
+            let mut at = 0usize;
+            p.view().for_each_run(|off, c, d| {
+                b.skip(off - at);
+                b.push_slice(c, d);
+                at = off + c.len();
+            });
+            b.skip(p.len - at);
         }
         b.finish()
+    }
+
+    /// This image, borrowed.
+    pub(crate) fn view(&self) -> View<'_> {
+        View {
+            len: self.len,
+            runs: Cow::Borrowed(&self.runs),
+            color: Cow::Borrowed(&self.color),
+            depth: self.depth.as_deref().map(Cow::Borrowed),
+        }
+    }
+}
+
+impl<'a> View<'a> {
+    /// Take ownership (copying what is borrowed).
+    pub(crate) fn into_owned(mut self) -> Sparse {
+        let color = match std::mem::take(&mut self.color) {
+            Cow::Owned(c) => c,
+            Cow::Borrowed(c) => {
+                let mut v = pool::take_colors(c.len());
+                v.extend_from_slice(c);
+                v
+            }
+        };
+        Sparse {
+            len: self.len,
+            runs: std::mem::take(&mut self.runs).into_owned(),
+            color,
+            depth: self.depth.take().map(Cow::into_owned),
+        }
+    }
+
+    pub(crate) fn active(&self) -> usize {
+        self.color.len()
+    }
+
+    pub(crate) fn has_depth(&self) -> bool {
+        self.depth.is_some()
     }
 
     fn depth_slice(&self, at: usize, n: usize) -> Option<&[f32]> {
         self.depth.as_ref().map(|d| &d[at..at + n])
     }
 
+    /// Visit every active run: `(offset of its first pixel, colours, depths)`.
+    pub(crate) fn for_each_run(&self, mut f: impl FnMut(usize, &[[f32; 4]], Option<&[f32]>)) {
+        let (mut off, mut k) = (0usize, 0usize);
+        for r in self.runs.iter() {
+            off += r[0] as usize;
+            let a = r[1] as usize;
+            if a > 0 {
+                f(off, &self.color[k..k + a], self.depth_slice(k, a));
+            }
+            off += a;
+            k += a;
+        }
+    }
+
+    /// Split into consecutive parts at the increasing offsets `cuts` (each in `0..=len`); the
+    /// parts borrow this image's pixels (only their runs are new).
+    pub(crate) fn split(&self, cuts: &[usize]) -> Vec<View<'_>> {
+        let mut cur = Cursor::new(&self.runs);
+        let mut out = Vec::with_capacity(cuts.len() + 1);
+        let mut at = 0usize;
+        for end in cuts.iter().copied().chain(std::iter::once(self.len)) {
+            let mut runs = Runs::default();
+            let first = cur.px;
+            let mut need = end.min(self.len).saturating_sub(at);
+            at = at.max(end);
+            while need > 0 {
+                let (active, n) = cur.peek();
+                if n == 0 {
+                    break;
+                }
+                let take = n.min(need);
+                if active {
+                    runs.active(take);
+                } else {
+                    runs.skip(take);
+                }
+                cur.advance(take);
+                need -= take;
+            }
+            let px = first..cur.px;
+            out.push(View {
+                len: runs.len,
+                runs: Cow::Owned(runs.finish()),
+                color: Cow::Borrowed(&self.color[px.clone()]),
+                depth: self.depth.as_ref().map(|d| Cow::Borrowed(&d[px])),
+            });
+        }
+        out
+    }
+
     /// Combine `front` with `back` (same length), run by run.
-    pub(crate) fn blend(front: &Sparse, back: &Sparse, op: Op) -> Sparse {
+    pub(crate) fn blend(front: &View<'_>, back: &View<'_>, op: Op) -> Sparse {
         debug_assert_eq!(front.len, back.len);
         let with_depth = op == Op::Z;
         let mut out = Builder::with_capacity(with_depth, front.active().max(back.active()));
-        let (mut f, mut b) = (Cursor::new(front), Cursor::new(back));
+        let (mut f, mut b) = (Cursor::new(&front.runs), Cursor::new(&back.runs));
         let mut left = front.len.min(back.len);
         while left > 0 {
             let (fa, fnum) = f.peek();
             let (ba, bnum) = b.peek();
             let n = fnum.min(bnum).min(left);
+            if n == 0 {
+                break;
+            }
             match (fa, ba) {
                 (false, false) => out.skip(n),
                 (true, false) => {
@@ -145,10 +225,36 @@ impl Sparse {
     }
 }
 
+impl From<Sparse> for View<'static> {
+    fn from(mut s: Sparse) -> View<'static> {
+        View {
+            len: s.len,
+            runs: Cow::Owned(std::mem::take(&mut s.runs)),
+            color: Cow::Owned(std::mem::take(&mut s.color)),
+            depth: s.depth.take().map(Cow::Owned),
+        }
+    }
+}
+
+/// Large colour arrays go back to the thread's pool for the next frame.
+impl Drop for Sparse {
+    fn drop(&mut self) {
+        pool::give_colors(std::mem::take(&mut self.color));
+    }
+}
+
+impl Drop for View<'_> {
+    fn drop(&mut self) {
+        if let Cow::Owned(c) = &mut self.color {
+            pool::give_colors(std::mem::take(c));
+        }
+    }
+}
+
 fn blend_span(
-    front: &Sparse,
+    front: &View<'_>,
     fi: usize,
-    back: &Sparse,
+    back: &View<'_>,
     bi: usize,
     n: usize,
     op: Op,
@@ -167,13 +273,13 @@ fn blend_span(
                 out.push_slice(fc, None);
                 return;
             };
-            for k in 0..n {
+            out.push_each(n, |k| {
                 if z_front_wins(fd[k], fc[k], bd[k], bc[k]) {
-                    out.push_one(fc[k], fd[k]);
+                    (fc[k], fd[k])
                 } else {
-                    out.push_one(bc[k], bd[k]);
+                    (bc[k], bd[k])
                 }
-            }
+            });
         }
     }
 }
@@ -204,156 +310,6 @@ pub(crate) fn z_front_wins(fd: f32, fc: [f32; 4], bd: f32, bc: [f32; 4]) -> bool
                 }
             }
             true
-        }
-    }
-}
-
-/// Walks a sparse image's runs.
-struct Cursor<'a> {
-    s: &'a Sparse,
-    run: usize,
-    /// Inactive and active pixels left in the current run.
-    inactive: usize,
-    active: usize,
-    /// Index of the next active pixel.
-    px: usize,
-}
-
-impl<'a> Cursor<'a> {
-    fn new(s: &'a Sparse) -> Self {
-        let (inactive, active) = s
-            .runs
-            .first()
-            .map_or((0, 0), |r| (r[0] as usize, r[1] as usize));
-        Cursor {
-            s,
-            run: 0,
-            inactive,
-            active,
-            px: 0,
-        }
-    }
-
-    /// The current state and how many pixels it lasts (0 only past the end).
-    fn peek(&mut self) -> (bool, usize) {
-        while self.inactive == 0 && self.active == 0 && self.run + 1 < self.s.runs.len() {
-            self.run += 1;
-            let r = self.s.runs[self.run];
-            self.inactive = r[0] as usize;
-            self.active = r[1] as usize;
-        }
-        if self.inactive > 0 {
-            (false, self.inactive)
-        } else {
-            (true, self.active)
-        }
-    }
-
-    /// Consume `n` pixels of the current state (at most what [`Cursor::peek`] said).
-    fn advance(&mut self, n: usize) {
-        if self.inactive > 0 {
-            self.inactive -= n;
-        } else {
-            self.active -= n;
-            self.px += n;
-        }
-    }
-}
-
-/// Builds a sparse image left to right, merging adjacent runs.
-pub(crate) struct Builder {
-    len: usize,
-    runs: Vec<[u32; 2]>,
-    color: Vec<[f32; 4]>,
-    depth: Option<Vec<f32>>,
-    cur: [u32; 2],
-}
-
-impl Builder {
-    pub(crate) fn new(with_depth: bool) -> Self {
-        Builder::with_capacity(with_depth, 0)
-    }
-
-    pub(crate) fn with_capacity(with_depth: bool, active: usize) -> Self {
-        Builder {
-            len: 0,
-            runs: Vec::new(),
-            color: Vec::with_capacity(active),
-            depth: with_depth.then(|| Vec::with_capacity(active)),
-            cur: [0, 0],
-        }
-    }
-
-    /// `n` inactive pixels. Lengths stay below 2^32 (layouts check the tile size).
-    pub(crate) fn skip(&mut self, n: usize) {
-        if n == 0 {
-            return;
-        }
-        if self.cur[1] > 0 {
-            self.runs.push(self.cur);
-            self.cur = [0, 0];
-        }
-        self.cur[0] += n as u32;
-        self.len += n;
-    }
-
-    fn active_run(&mut self, n: usize) {
-        self.cur[1] += n as u32;
-        self.len += n;
-    }
-
-    pub(crate) fn push_one(&mut self, c: [f32; 4], d: f32) {
-        self.color.push(c);
-        if let Some(dv) = &mut self.depth {
-            dv.push(d);
-        }
-        self.active_run(1);
-    }
-
-    pub(crate) fn push_slice(&mut self, c: &[[f32; 4]], d: Option<&[f32]>) {
-        self.color.extend_from_slice(c);
-        if let Some(dv) = &mut self.depth {
-            match d {
-                Some(d) => dv.extend_from_slice(d),
-                None => dv.extend(std::iter::repeat_n(0.0, c.len())),
-            }
-        }
-        self.active_run(c.len());
-    }
-
-    /// Append `c` (with depths `d` in z mode), keeping the pixels `active(i)` says are active
-    /// and skipping the rest, in runs.
-    pub(crate) fn push_filtered(
-        &mut self,
-        c: &[[f32; 4]],
-        d: Option<&[f32]>,
-        active: impl Fn(usize) -> bool,
-    ) {
-        let mut j = 0;
-        while j < c.len() {
-            let on = active(j);
-            let mut k = j + 1;
-            while k < c.len() && active(k) == on {
-                k += 1;
-            }
-            if on {
-                self.push_slice(&c[j..k], d.map(|d| &d[j..k]));
-            } else {
-                self.skip(k - j);
-            }
-            j = k;
-        }
-    }
-
-    pub(crate) fn finish(mut self) -> Sparse {
-        if self.cur != [0, 0] {
-            self.runs.push(self.cur);
-        }
-        Sparse {
-            len: self.len,
-            runs: self.runs,
-            color: self.color,
-            depth: self.depth,
         }
     }
 }
@@ -415,7 +371,8 @@ mod tests {
         for z in [false, true] {
             let (a, b) = (pattern(77, 1, z), pattern(77, 2, z));
             let op = if z { Op::Z } else { Op::Over };
-            let got = dense(&Sparse::blend(&from_dense(&a, z), &from_dense(&b, z), op));
+            let (fa, fb) = (from_dense(&a, z), from_dense(&b, z));
+            let got = dense(&View::blend(&fa.view(), &fb.view(), op));
             for i in 0..77 {
                 let want = match (a[i], b[i]) {
                     (None, x) | (x, None) => x,
@@ -429,6 +386,20 @@ mod tests {
                 assert_eq!(got[i], want, "pixel {i} z={z}");
             }
         }
+    }
+
+    #[test]
+    fn split_views_share_the_pixels() {
+        let s = from_dense(&pattern(101, 3, false), false);
+        let v = s.view();
+        let parts = v.split(&[40]);
+        assert_eq!(parts[0].active() + parts[1].active(), s.active());
+        // The second part's pixels are the parent's, from the first part's end on.
+        assert!(std::ptr::eq(
+            parts[1].color.as_ptr(),
+            s.color[parts[0].active()..].as_ptr()
+        ));
+        assert!(matches!(parts[1].color, Cow::Borrowed(_)));
     }
 
     #[test]

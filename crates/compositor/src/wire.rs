@@ -6,8 +6,10 @@
 //! against the length the receiver expects before allocating anything.
 
 use crate::image::ColorFormat;
-use crate::sparse::{Builder, Sparse};
+use crate::runs::Builder;
+use crate::sparse::{Sparse, View};
 use crate::FAR_DEPTH;
+use std::borrow::Cow;
 
 /// Size of the message header; an encoded image is never larger than its dense form plus this.
 pub const WIRE_HEADER_BYTES: usize = 16;
@@ -16,60 +18,76 @@ const MAGIC: u8 = b'T';
 const DENSE: u8 = 1;
 const DEPTH: u8 = 2;
 const LZ4: u8 = 4;
+/// Whether this machine's f32 and u32 are laid out as on the wire (little-endian).
+const NATIVE: bool = cfg!(target_endian = "little");
 
 /// Encode `s` with colour in `format`; with `lz4`, the body is compressed when that helps.
 pub fn encode_sparse(s: &Sparse, format: ColorFormat, lz4: bool) -> Vec<u8> {
+    encode_view(&s.view(), format, lz4)
+}
+
+/// [`encode_sparse`] for a possibly borrowed image: the header, then the body written straight
+/// into the message (one pass over the pixels; a second only when lz4 is on).
+pub(crate) fn encode_view(s: &View<'_>, format: ColorFormat, lz4: bool) -> Vec<u8> {
     let pb = format.bytes_per_pixel() + if s.has_depth() { 4 } else { 0 };
-    let sparse_bytes = 8 * s.run_count() + pb * s.active();
-    let dense = sparse_bytes > pb * s.len();
+    let sparse_bytes = 8 * s.runs.len() + pb * s.active();
+    let dense = sparse_bytes > pb * s.len;
     let mut flags = if s.has_depth() { DEPTH } else { 0 };
-    let mut body = Vec::with_capacity(if dense { pb * s.len() } else { sparse_bytes });
-    if dense {
-        flags |= DENSE;
-        write_dense(s, format, &mut body);
-    } else {
-        for r in &s.runs {
-            body.extend_from_slice(&r[0].to_le_bytes());
-            body.extend_from_slice(&r[1].to_le_bytes());
-        }
-        format.put_all(&s.color, &mut body);
-        if let Some(d) = &s.depth {
-            d.iter()
-                .for_each(|v| body.extend_from_slice(&v.to_le_bytes()));
-        }
-    }
-    let mut packed = None;
-    if lz4 && body.len() > 64 {
-        let c = lz4_flex::block::compress(&body);
-        if c.len() < body.len() {
-            flags |= LZ4;
-            packed = Some(c);
-        }
-    }
-    let payload = packed.as_ref().unwrap_or(&body);
-    let mut out = Vec::with_capacity(WIRE_HEADER_BYTES + payload.len());
-    out.extend_from_slice(&[MAGIC, flags, format.code(), 0]);
+    let body_len = if dense { pb * s.len } else { sparse_bytes };
+    let mut out = crate::pool::take_bytes(WIRE_HEADER_BYTES + body_len);
+    out.extend_from_slice(&[MAGIC, 0, format.code(), 0]);
     // Lengths fit in u32: layouts refuse tiles of 2^32 pixels or more.
-    for v in [s.len(), s.run_count(), s.active()] {
+    for v in [s.len, s.runs.len(), s.active()] {
         out.extend_from_slice(&(v as u32).to_le_bytes());
     }
-    out.extend_from_slice(payload);
+    if dense {
+        flags |= DENSE;
+        write_dense(s, format, &mut out);
+    } else {
+        put_u32s(bytemuck::cast_slice(&s.runs), &mut out);
+        format.put_all(&s.color, &mut out);
+        if let Some(d) = &s.depth {
+            put_u32s(bytemuck::cast_slice(d), &mut out);
+        }
+    }
+    if lz4 && body_len > 64 {
+        let c = lz4_flex::block::compress(&out[WIRE_HEADER_BYTES..]);
+        if c.len() < body_len {
+            flags |= LZ4;
+            out.truncate(WIRE_HEADER_BYTES);
+            out.extend_from_slice(&c);
+        }
+    }
+    out[1] = flags;
     out
 }
 
-fn write_dense(s: &Sparse, format: ColorFormat, body: &mut Vec<u8>) {
-    let mut color = vec![[0.0f32; 4]; s.len()];
-    let mut depth = s.has_depth().then(|| vec![FAR_DEPTH; s.len()]);
-    s.for_each_active(|i, c, d| {
-        color[i] = c;
-        if let Some(dv) = &mut depth {
-            dv[i] = d;
-        }
-    });
-    format.put_all(&color, body);
-    if let Some(d) = &depth {
-        d.iter()
-            .for_each(|v| body.extend_from_slice(&v.to_le_bytes()));
+/// Append 32-bit words (run counts, or depths as their bits) little-endian.
+fn put_u32s(v: &[u32], out: &mut Vec<u8>) {
+    if NATIVE {
+        out.extend_from_slice(bytemuck::cast_slice(v));
+    } else {
+        v.iter()
+            .for_each(|x| out.extend_from_slice(&x.to_le_bytes()));
+    }
+}
+
+/// Every pixel: transparent black (depth at the far plane) where inactive.
+fn write_dense(s: &View<'_>, format: ColorFormat, out: &mut Vec<u8>) {
+    let bpp = format.bytes_per_pixel();
+    let start = out.len();
+    out.resize(start + bpp * s.len, 0);
+    let color = &mut out[start..];
+    s.for_each_run(|off, c, _| format.write_slice(c, &mut color[off * bpp..(off + c.len()) * bpp]));
+    if let Some(d) = &s.depth {
+        let mut depth = vec![FAR_DEPTH; s.len];
+        s.for_each_run(|off, _, dv| {
+            if let Some(dv) = dv {
+                depth[off..off + dv.len()].copy_from_slice(dv);
+            }
+        });
+        debug_assert_eq!(d.len(), s.active());
+        put_u32s(bytemuck::cast_slice(&depth), out);
     }
 }
 
@@ -84,6 +102,16 @@ pub fn decode_sparse(
     expected_len: usize,
     with_depth: bool,
 ) -> Result<Sparse, String> {
+    decode_view(bytes, expected_len, with_depth).map(View::into_owned)
+}
+
+/// [`decode_sparse`], borrowing the runs and pixels from `bytes` where their layout allows
+/// (RGBA32F without lz4 on a little-endian machine), so that a received image is read in place.
+pub(crate) fn decode_view(
+    bytes: &[u8],
+    expected_len: usize,
+    with_depth: bool,
+) -> Result<View<'_>, String> {
     if bytes.len() < WIRE_HEADER_BYTES {
         return Err(format!(
             "message of {} bytes is shorter than the header",
@@ -129,8 +157,14 @@ pub fn decode_sparse(
         8 * nruns + pb * nactive
     };
     let raw = &bytes[WIRE_HEADER_BYTES..];
-    let unpacked;
-    let body: &[u8] = if flags & LZ4 != 0 {
+    let body = Body {
+        len,
+        nruns,
+        nactive,
+        format,
+        with_depth,
+    };
+    if flags & LZ4 != 0 {
         let mut buf = vec![0u8; body_len];
         let n = lz4_flex::block::decompress_into(raw, &mut buf)
             .map_err(|e| format!("byte {WIRE_HEADER_BYTES}: lz4: {e}"))?;
@@ -139,76 +173,110 @@ pub fn decode_sparse(
                 "byte {WIRE_HEADER_BYTES}: lz4 body of {n} bytes, expected {body_len}"
             ));
         }
-        unpacked = buf;
-        &unpacked
-    } else {
-        raw
-    };
-    if body.len() != body_len {
-        return Err(format!("body of {} bytes, expected {body_len}", body.len()));
+        return body.read(&buf, dense).map(|v| View::into_owned(v).into());
     }
-    if dense {
-        Ok(read_dense(body, len, format, with_depth))
-    } else {
-        read_runs(body, len, nruns, nactive, format, with_depth)
+    if raw.len() != body_len {
+        return Err(format!("body of {} bytes, expected {body_len}", raw.len()));
     }
+    body.read(raw, dense)
 }
 
-fn read_dense(body: &[u8], len: usize, format: ColorFormat, with_depth: bool) -> Sparse {
-    let (cb, db) = body.split_at(len * format.bytes_per_pixel());
-    let color = format.get_all(cb);
-    let mut out = Builder::with_capacity(with_depth, len);
-    if with_depth {
-        let depth: Vec<f32> = db
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
-        out.push_filtered(&color, Some(&depth), |i| depth[i] < FAR_DEPTH);
-    } else {
-        out.push_filtered(&color, None, |i| color[i][3] > 0.0);
-    }
-    out.finish()
-}
-
-fn read_runs(
-    body: &[u8],
+/// What a message's header says its body holds (counts already checked against the length).
+struct Body {
     len: usize,
     nruns: usize,
     nactive: usize,
     format: ColorFormat,
     with_depth: bool,
-) -> Result<Sparse, String> {
-    let mut runs = Vec::with_capacity(nruns);
-    let (mut total, mut act) = (0usize, 0usize);
-    for k in 0..nruns {
-        let r = [u32_at(body, 8 * k), u32_at(body, 8 * k + 4)];
-        total += r[0] as usize + r[1] as usize;
-        act += r[1] as usize;
-        runs.push(r);
+}
+
+/// `bytes` as `T`s, borrowed when aligned and native, else converted.
+fn cast_or<'b, T: bytemuck::Pod>(bytes: &'b [u8], conv: impl Fn(&[u8]) -> Vec<T>) -> Cow<'b, [T]> {
+    match bytemuck::try_cast_slice(bytes) {
+        Ok(v) if NATIVE => Cow::Borrowed(v),
+        _ => Cow::Owned(conv(bytes)),
     }
-    if total != len || act != nactive {
-        return Err(format!(
-            "byte {WIRE_HEADER_BYTES}: runs cover {total} pixels with {act} active; header says {len} and {nactive}"
-        ));
+}
+
+fn f32s(b: &[u8]) -> Vec<f32> {
+    b.chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
+}
+
+impl Body {
+    /// The image in `body` (exactly the length the header implies).
+    fn read<'b>(&self, body: &'b [u8], dense: bool) -> Result<View<'b>, String> {
+        if dense {
+            Ok(self.read_dense(body))
+        } else {
+            self.read_runs(body)
+        }
     }
-    let b = format.bytes_per_pixel();
-    let cstart = 8 * nruns;
-    let color = body[cstart..cstart + nactive * b]
-        .chunks_exact(b)
-        .map(|c| format.get(c))
-        .collect();
-    let depth = with_depth.then(|| {
-        body[cstart + nactive * b..]
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect()
-    });
-    Ok(Sparse {
-        len,
-        runs,
-        color,
-        depth,
-    })
+
+    fn colors<'b>(&self, b: &'b [u8]) -> Cow<'b, [[f32; 4]]> {
+        if self.format == ColorFormat::Rgba32F {
+            cast_or(b, |b| self.format.get_all(b))
+        } else {
+            Cow::Owned(self.format.get_all(b))
+        }
+    }
+
+    fn read_dense<'b>(&self, body: &'b [u8]) -> View<'b> {
+        let (cb, db) = body.split_at(self.len * self.format.bytes_per_pixel());
+        let color = self.colors(cb);
+        let depth = self.with_depth.then(|| cast_or(db, f32s));
+        let all_on = match &depth {
+            Some(d) => d.iter().all(|&v| v < FAR_DEPTH),
+            None => color.iter().all(|p| p[3] > 0.0),
+        };
+        if all_on {
+            // Every pixel active: the body is already the sparse form.
+            return View {
+                len: self.len,
+                runs: Cow::Owned(if self.len > 0 {
+                    vec![[0, self.len as u32]]
+                } else {
+                    vec![]
+                }),
+                color,
+                depth,
+            };
+        }
+        let mut out = Builder::with_capacity(self.with_depth, self.len);
+        match &depth {
+            Some(d) => out.push_filtered(&color, Some(d), d, |&v| v < FAR_DEPTH),
+            None => out.push_filtered(&color, None, &color, |p| p[3] > 0.0),
+        }
+        out.finish().into()
+    }
+
+    fn read_runs<'b>(&self, body: &'b [u8]) -> Result<View<'b>, String> {
+        let (rb, pixels) = body.split_at(8 * self.nruns);
+        let runs: Cow<'b, [[u32; 2]]> = cast_or(rb, |b| {
+            b.chunks_exact(8)
+                .map(|c| [u32_at(c, 0), u32_at(c, 4)])
+                .collect()
+        });
+        let (mut total, mut act) = (0usize, 0usize);
+        for r in runs.iter() {
+            total += r[0] as usize + r[1] as usize;
+            act += r[1] as usize;
+        }
+        if total != self.len || act != self.nactive {
+            return Err(format!(
+                "byte {WIRE_HEADER_BYTES}: runs cover {total} pixels with {act} active; header says {} and {}",
+                self.len, self.nactive
+            ));
+        }
+        let (cb, db) = pixels.split_at(self.nactive * self.format.bytes_per_pixel());
+        Ok(View {
+            len: self.len,
+            runs,
+            color: self.colors(cb),
+            depth: self.with_depth.then(|| cast_or(db, f32s)),
+        })
+    }
 }
 
 #[cfg(test)]
@@ -268,6 +336,31 @@ mod tests {
             encode_sparse(&Sparse::empty(500, false), ColorFormat::Rgba8, false).len(),
             WIRE_HEADER_BYTES + 8
         );
+    }
+
+    #[test]
+    fn rgba32f_messages_are_read_in_place() {
+        for share in [0.3, 1.0] {
+            let s = sample(1000, share, true);
+            let e = encode_sparse(&s, ColorFormat::Rgba32F, false);
+            let v = decode_view(&e, 1000, true).unwrap();
+            assert!(matches!(v.color, Cow::Borrowed(_)), "share {share}");
+            assert!(matches!(v.depth, Some(Cow::Borrowed(_))), "share {share}");
+            assert_eq!(v.into_owned(), s);
+        }
+        // Other formats and lz4 bodies are converted.
+        let s = sample(1000, 0.3, false);
+        let e = encode_sparse(&s, ColorFormat::Rgba16F, false);
+        assert!(matches!(
+            decode_view(&e, 1000, false).unwrap().color,
+            Cow::Owned(_)
+        ));
+        let e = encode_sparse(&s, ColorFormat::Rgba32F, true);
+        assert_eq!(e[1] & LZ4, LZ4);
+        assert!(matches!(
+            decode_view(&e, 1000, false).unwrap().color,
+            Cow::Owned(_)
+        ));
     }
 
     #[test]

@@ -80,6 +80,33 @@ fn lz4_shrinks_dense_synthetic_images() {
 }
 
 #[test]
+fn noisy_images_defeat_lz4_but_not_sparse_encoding() {
+    use compositor::bench::{run_workload, Workload};
+    let p = 2;
+    let mut o = opts(SingleImage::RadixK, false, p);
+    let work = |share| Workload {
+        w: 64,
+        h: 64,
+        share,
+        frames: 1,
+        noisy: true,
+    };
+    let bytes = |o: &compositor::Options, share| {
+        comm::threads::run_ok(p, |c| {
+            run_workload(c, o, &work(share)).unwrap()[0].bytes_sent
+        })[0]
+    };
+    let (plain, sparse) = (bytes(&o, 1.0), bytes(&o, 0.25));
+    o.compress = true;
+    let packed = bytes(&o, 1.0);
+    // Dense RGBA32F, no header savings: at P = 2 bswap-and-collect moves (1 + 1/2)·N·16 bytes.
+    assert!(plain as f64 >= 1.5 * 4096.0 * 16.0, "{plain}");
+    // lz4 saves under a tenth on noisy colours; a quarter active sends well under half.
+    assert!(packed as f64 > 0.9 * plain as f64, "{packed} {plain}");
+    assert!(sparse * 2 < plain, "{sparse} {plain}");
+}
+
+#[test]
 fn radix_k_tuning_agrees_across_ranks() {
     let p = 4;
     let o = opts(SingleImage::RadixK, true, p);

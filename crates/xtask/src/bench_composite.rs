@@ -1,6 +1,8 @@
 //! The compositing cases: time and bytes per frame for each ordered strategy, rank count,
-//! image size and active share, from `composite_bench` under mpirun, beside the byte bounds
-//! and a time bound from the memory-copy bandwidth measured in the same launch.
+//! image size, active share and lz4 off or on, from `composite_bench` under mpirun, beside the
+//! byte bounds and a time bound from the memory-copy bandwidth of all ranks measured in the
+//! same launch (`compositor::bench::time_bound_s`: the blend traffic plus one copy of every
+//! byte that must leave its rank).
 
 use crate::bench::Case;
 use crate::bench_cases::attempt;
@@ -16,11 +18,15 @@ struct Line {
     w: usize,
     h: usize,
     share: f64,
+    lz4: bool,
     runs_s: Vec<f64>,
+    blend_s: f64,
+    compress_s: f64,
     bytes_sent: u64,
     all_but_one: f64,
     bswap_collect: f64,
-    copy_bytes_per_s: f64,
+    copy_all_bytes_per_s: f64,
+    time_bound_s: f64,
 }
 
 fn launch(
@@ -39,6 +45,7 @@ fn launch(
             h.to_string(),
             shares.to_string(),
             frames.to_string(),
+            "0,1".to_string(),
         ])
         .output()
         .with_context(|| format!("cannot start {}", bin.display()))?;
@@ -58,33 +65,34 @@ fn launch(
 }
 
 /// The cases of one line: composite time and bytes sent.
-fn cases(l: &Line, cores: usize) -> Vec<Case> {
+fn cases(l: &Line) -> Vec<Case> {
+    // lz4 cases are separate series ("radixk+lz4") in tables and plots.
+    let strategy = format!("{}{}", l.strategy, if l.lz4 { "+lz4" } else { "" });
     let what = format!(
-        "composite {} P={} {}x{} active={}%",
-        l.strategy,
+        "composite {strategy} P={} {}x{} active={}%",
         l.p,
         l.w,
         l.h,
         (l.share * 100.0).round()
     );
     let tag = |c: Case| {
-        c.param("strategy", l.strategy.clone())
+        c.param("strategy", strategy.clone())
+            .param("lz4", l.lz4)
             .param("ranks", l.p)
             .param("size", format!("{}x{}", l.w, l.h))
             .param("share", l.share)
+            .param("blend_s", l.blend_s)
+            .param("compress_s", l.compress_s)
+            .param("copy_all_bytes_per_s", l.copy_all_bytes_per_s)
     };
-    // Blending (P−1) dense images into one: read two, write one per pixel, i.e. about the
-    // traffic of copying 2·(P−1)·N·b bytes, on all cores at the measured copy bandwidth.
-    let dense = l.all_but_one * l.share;
-    let time_bound = 2.0 * dense / (l.copy_bytes_per_s * cores.min(l.p) as f64);
     let time = tag(Case::from_runs(
         format!("{what} time"),
         "s",
         l.runs_s.clone(),
     ))
     .with_reference(
-        time_bound,
-        "memory bandwidth bound 2(P-1)Nb*share/(copy B/s*cores)",
+        l.time_bound_s,
+        "memory traffic bound 5(P-1)Nb*share/(copy B/s of all ranks at once)",
     );
     let bytes = tag(Case::from_runs(
         format!("{what} bytes"),
@@ -97,11 +105,8 @@ fn cases(l: &Line, cores: usize) -> Vec<Case> {
 }
 
 /// Compositing per strategy for P = 2, 4, 8 (oversubscribed here), 800×800 and 1920×1080,
-/// 10%, 50% and 100% active.
+/// 10%, 50% and 100% active, lz4 off and on.
 pub fn composite(root: &Path, quick: bool, out: &mut Vec<Case>) {
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
     let (ranks, sizes, shares, frames): (&[usize], &[(usize, usize)], &str, usize) = if quick {
         (&[2], &[(64, 64)], "0.5,1", 3)
     } else {
@@ -115,7 +120,7 @@ pub fn composite(root: &Path, quick: bool, out: &mut Vec<Case>) {
                 if lines.is_empty() {
                     bail!("composite_bench printed no results");
                 }
-                Ok(lines.iter().flat_map(|l| cases(l, cores)).collect())
+                Ok(lines.iter().flat_map(cases).collect())
             });
         }
     }

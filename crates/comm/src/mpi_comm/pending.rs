@@ -4,7 +4,7 @@ use mpi::request::{Request, StaticScope};
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::{Communicator as _, Destination as _};
 
-/// A send posted by [`MpiComm::send`]: the request and the copied buffer it reads.
+/// A send posted by [`MpiComm::send`]: the request and the buffer it reads (owned here).
 pub(super) struct PendingSend {
     request: Request<'static, [u8], StaticScope>,
     /// From `Box::into_raw`; freed once `request` has completed.
@@ -16,9 +16,9 @@ impl PendingSend {
         comm: &SimpleCommunicator,
         dest: usize,
         tag: u32,
-        data: &[u8],
+        data: Vec<u8>,
     ) -> PendingSend {
-        let buf: *mut [u8] = Box::into_raw(data.to_vec().into_boxed_slice());
+        let buf: *mut [u8] = Box::into_raw(data.into_boxed_slice());
         // SAFETY: `buf` stays allocated until the request completes (see `free`), and nothing
         // writes to it meanwhile.
         let shared: &'static [u8] = unsafe { &*buf };
