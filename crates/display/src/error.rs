@@ -37,6 +37,12 @@ pub enum DisplayError {
     /// The window was closed or the surface lost.
     #[error("the window was closed or its surface was lost")]
     Closed,
+    /// The status line's font could not be loaded.
+    #[error("cannot load the status-line font {path}: {msg}")]
+    Font { path: &'static str, msg: String },
+    /// The connection to the X server broke (the server died or killed this client).
+    #[error("lost the connection to the X server {0}")]
+    ConnectionLost(String),
     /// Any other Vulkan failure.
     #[error("Vulkan call {call} failed: {result}")]
     Vulkan {

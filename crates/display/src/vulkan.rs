@@ -2,6 +2,7 @@
 //! RGBA8 image (staging buffer → image → blit, scaled, to the swapchain image).
 
 use crate::error::{DisplayError, VkCtx};
+use crate::overlay::StatusOverlay;
 use ash::{khr, vk};
 use std::ffi::CString;
 
@@ -492,13 +493,15 @@ impl Gpu {
     }
 
     /// Uploads `rgba` (`w`×`h`) and records and submits its blit to the next swapchain image.
-    /// `fb` is the window's framebuffer size, used when the surface does not fix the extent.
+    /// `fb` is the window's framebuffer size, used when the surface does not fix the extent;
+    /// `overlay` is blended in on the way (its mask must be built already).
     pub(crate) fn prepare(
         &mut self,
         rgba: &[u8],
         w: u32,
         h: u32,
         fb: (u32, u32),
+        overlay: &mut StatusOverlay,
     ) -> Result<(), DisplayError> {
         let need = (w as usize) * (h as usize) * 4;
         if w == 0 || h == 0 || rgba.len() != need {
@@ -548,8 +551,10 @@ impl Gpu {
         let (Some(st), Some(src), Some(swap)) = (&self.staging, &self.src, &self.swap) else {
             return Err(DisplayError::NotPrepared);
         };
-        // SAFETY: the mapping is at least `need` bytes and no command reads it (fence waited).
-        unsafe { std::ptr::copy_nonoverlapping(rgba.as_ptr(), st.ptr, need) };
+        // SAFETY: the mapping is at least `need` bytes, no command reads it (fence waited) and
+        // nothing else aliases it while the slice lives.
+        let mapped = unsafe { std::slice::from_raw_parts_mut(st.ptr, need) };
+        overlay.compose(rgba, mapped, w, h)?;
         let dst = swap.images[index as usize];
         self.record(st.buffer, src, dst, swap.extent)?;
         let waits = [self.acquired];

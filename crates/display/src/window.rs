@@ -1,14 +1,21 @@
 //! A GLFW window with a Vulkan surface that shows one RGBA8 image per frame.
 //!
-//! Losing the X connection: Xlib's I/O error handler ends the process (status 1) rather than
-//! returning; under `mpirun` that ends the whole job, so it never hangs. Every GPU wait has a
-//! timeout, so a dead presentation engine gives an error, not a hang.
+//! Losing the X connection is an error, not an exit: [`crate::xlib`] replaces Xlib's exit, and
+//! the next [`Window::prepare_frame`] or [`Window::present`] returns
+//! [`DisplayError::ConnectionLost`] (with libX11 older than 1.7, Xlib still exits with status 1,
+//! which under `mpirun` also ends the job). Every GPU wait has a timeout, so a dead presentation
+//! engine gives an error, not a hang.
+//!
+//! [`Window::set_status`] puts a line of text over the top left of every frame shown.
 
 use crate::error::{DisplayError, VkCtx};
 use crate::input::{InputEvent, Key, MouseButton};
+use crate::overlay::{Area, StatusOverlay};
 use crate::vulkan::{self, Gpu};
+use crate::xlib;
 use ash::vk;
 use glfw::{GlfwReceiver, WindowEvent};
+use std::mem::ManuallyDrop;
 use std::sync::Mutex;
 
 /// Where a window goes: fullscreen on a monitor, or windowed at a position (undecorated, for wall
@@ -40,16 +47,20 @@ pub fn check_display_env(display: Option<&std::ffi::OsStr>) -> Result<(), Displa
     }
 }
 
-/// An open window. Drop closes it.
+/// An open window. Drop closes it (after a lost X connection it only frees the Vulkan side: Xlib
+/// calls on a dead display only print complaints).
 pub struct Window {
-    // Field order is drop order: the Vulkan surface goes before the window it belongs to.
-    gpu: Gpu,
-    window: glfw::PWindow,
+    // Dropped by hand, in this order: the Vulkan surface before the window it belongs to.
+    gpu: ManuallyDrop<Gpu>,
+    window: ManuallyDrop<glfw::PWindow>,
+    glfw: ManuallyDrop<glfw::Glfw>,
     events: GlfwReceiver<(f64, WindowEvent)>,
-    glfw: glfw::Glfw,
     cursor: Option<(f64, f64)>,
     held: [bool; 3],
     close_sent: bool,
+    overlay: StatusOverlay,
+    /// The X display's name, for errors.
+    display: String,
 }
 
 impl std::fmt::Debug for Window {
@@ -63,13 +74,16 @@ impl std::fmt::Debug for Window {
 impl Window {
     /// Opens a window titled `title` at `placement` with a FIFO (vsync) UNORM swapchain.
     pub fn open(title: &str, placement: WindowPlacement) -> Result<Window, DisplayError> {
-        check_display_env(std::env::var_os("DISPLAY").as_deref())?;
+        let display = std::env::var_os("DISPLAY");
+        check_display_env(display.as_deref())?;
+        let display = display.unwrap_or_default().to_string_lossy().into_owned();
         let mut glfw = glfw::init(|e, desc| {
             if let Ok(mut s) = LAST_GLFW_ERROR.lock() {
                 *s = format!("{e:?}: {desc}");
             }
         })
         .map_err(|e| DisplayError::NoDisplay(format!("{e:?}: {}", last_error())))?;
+        xlib::install();
         if !glfw.vulkan_supported() {
             return Err(DisplayError::NoVulkan("GLFW found no Vulkan loader".into()));
         }
@@ -110,13 +124,15 @@ impl Window {
         }
         let gpu = Gpu::new(entry, instance, surface)?;
         Ok(Window {
-            gpu,
-            window,
+            gpu: ManuallyDrop::new(gpu),
+            window: ManuallyDrop::new(window),
+            glfw: ManuallyDrop::new(glfw),
             events,
-            glfw,
             cursor: None,
             held: [false; 3],
             close_sent: false,
+            overlay: StatusOverlay::default(),
+            display,
         })
     }
 
@@ -129,14 +145,58 @@ impl Window {
     /// Uploads `rgba` (`w`×`h`, RGBA8, row 0 at the top) and blits it, scaled to the window if the
     /// sizes differ, to the next swapchain image. Call [`Window::present`] next (after the swap
     /// lock barrier).
+    /// The status line, if set, is drawn over the top left of the image.
     pub fn prepare_frame(&mut self, rgba: &[u8], w: u32, h: u32) -> Result<(), DisplayError> {
+        self.check_connection()?;
+        // Font and text mask first: nothing can fail after a swapchain image is acquired.
         let fb = self.size();
-        self.gpu.prepare(rgba, w, h, fb)
+        self.overlay.set_shown_height(Some(fb.1).filter(|&s| s > 0));
+        self.overlay.area(w, h)?;
+        let r = self.gpu.prepare(rgba, w, h, fb, &mut self.overlay);
+        self.check_after(r)
     }
 
     /// Presents the prepared frame (FIFO: vsync where the X server has it).
     pub fn present(&mut self) -> Result<(), DisplayError> {
-        self.gpu.present()
+        self.check_connection()?;
+        let r = self.gpu.present();
+        self.check_after(r)
+    }
+
+    /// Shows `text` as a status line over the top left of every later frame (None hides it).
+    /// The font (DejaVu Sans Mono) is loaded by the next [`Window::prepare_frame`], which
+    /// reports a missing font.
+    pub fn set_status(&mut self, text: Option<String>) {
+        self.overlay.set_text(text);
+    }
+
+    /// The pixels the status line covers in a `w`×`h` image shown in this window (None while
+    /// hidden). The text keeps its size on the screen when the image is scaled to the window.
+    pub fn status_area(&mut self, w: u32, h: u32) -> Result<Option<Area>, DisplayError> {
+        let fb = self.size();
+        self.overlay.set_shown_height(Some(fb.1).filter(|&s| s > 0));
+        self.overlay.area(w, h)
+    }
+
+    /// Whether the connection to the X server broke (every later frame is an error).
+    pub fn connection_lost(&self) -> bool {
+        xlib::lost()
+    }
+
+    /// A failed GPU call may be the X connection breaking (xcb sees it before Xlib).
+    fn check_after(&self, r: Result<(), DisplayError>) -> Result<(), DisplayError> {
+        if r.is_err() {
+            xlib::probe();
+        }
+        self.check_connection()?;
+        r
+    }
+
+    fn check_connection(&self) -> Result<(), DisplayError> {
+        if xlib::lost() {
+            return Err(DisplayError::ConnectionLost(self.display.clone()));
+        }
+        Ok(())
     }
 
     /// `prepare_frame` then `present`, for a window without swap lock.
@@ -146,7 +206,11 @@ impl Window {
     }
 
     /// Everything the user did since the last call. A close request yields `Close` once.
+    /// Nothing once the X connection is lost (see [`Window::connection_lost`]).
     pub fn poll_events(&mut self) -> Vec<InputEvent> {
+        if xlib::lost() {
+            return Vec::new();
+        }
         self.glfw.poll_events();
         let mut out = Vec::new();
         let raw: Vec<WindowEvent> = glfw::flush_messages(&self.events).map(|(_, e)| e).collect();
@@ -203,6 +267,19 @@ impl Window {
                 })
             }
             _ => None,
+        }
+    }
+}
+
+impl Drop for Window {
+    fn drop(&mut self) {
+        // SAFETY: each field is dropped once, here, and never used again.
+        unsafe {
+            ManuallyDrop::drop(&mut self.gpu);
+            if !xlib::probe() {
+                ManuallyDrop::drop(&mut self.window);
+                ManuallyDrop::drop(&mut self.glfw);
+            }
         }
     }
 }

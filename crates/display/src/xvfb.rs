@@ -30,8 +30,10 @@ pub enum XvfbError {
 }
 
 impl Xvfb {
-    /// Starts `Xvfb -displayfd 1 -screen 0 WxHx24 -br -nolisten tcp` and waits for its display
-    /// number (Xvfb writes it once it accepts connections).
+    /// Starts `Xvfb -displayfd 1 -screen 0 WxHx24 -br -nolisten tcp -noreset` and waits for its
+    /// display number (Xvfb writes it once it accepts connections). `-noreset`: without it the
+    /// server resets whenever its last client leaves (a screenshot, say), and a client that
+    /// connects during the reset is refused.
     pub fn start(width: u32, height: u32) -> Result<Xvfb, XvfbError> {
         let mut child = Command::new("Xvfb")
             .args([
@@ -43,6 +45,7 @@ impl Xvfb {
                 "-br",
                 "-nolisten",
                 "tcp",
+                "-noreset",
             ])
             .stdin(Stdio::null())
             .stdout(Stdio::piped())

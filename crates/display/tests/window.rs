@@ -1,4 +1,5 @@
-//! Opens real windows on a private Xvfb and checks what reaches the screen.
+//! Opens real windows on a private Xvfb and checks what reaches the screen: the image at its
+//! position, scaled, and with the status line drawn in.
 
 use display::xvfb::Xvfb;
 use display::{Window, WindowPlacement};
@@ -94,10 +95,62 @@ fn shows_an_image_at_its_position_and_scales_a_smaller_one() {
     Xvfb::settle();
     check_window(&x, 100, 50);
 
+    check_status_line(&x, &mut win);
+
     // Bad input is an error, not a panic.
     assert!(win.prepare_frame(&small, 80, 61).is_err());
     assert!(matches!(
         win.present(),
         Err(display::DisplayError::NotPrepared)
     ));
+}
+
+/// The status line darkens its band and writes light text into it, leaves every other pixel of
+/// the window as the image has it, and goes away again.
+fn check_status_line(x: &Xvfb, win: &mut Window) {
+    let (x0, y0) = (100u32, 50u32);
+    let img = quadrants(160, 120);
+    win.set_status(Some("frame 7  25.0 ms  40.0 fps".into()));
+    for _ in 0..3 {
+        win.show(&img, 160, 120).unwrap();
+    }
+    let area = win.status_area(160, 120).unwrap().expect("status shown");
+    // 11 px text (120/24 < 11): a band at the top left over the red and green quadrants.
+    assert!(
+        area.x == 0 && area.y == 0 && area.h < 40 && area.w > 80 && area.w <= 160,
+        "{area:?}"
+    );
+    Xvfb::settle();
+    let shot = x.screenshot().unwrap();
+    let keep = 1.0 - display::overlay::BAND_ALPHA;
+    let (mut band, mut text) = (0, 0);
+    for y in 0..120 {
+        for xx in 0..160 {
+            let got = pixel(&shot, x.width, x0 + xx, y0 + y);
+            let i = ((y * 160 + xx) * 4) as usize;
+            let want = [img[i], img[i + 1], img[i + 2]];
+            if !area.contains(xx, y) {
+                assert_eq!(got, want, "pixel ({xx},{y}) outside the status line");
+                continue;
+            }
+            let dark = want.map(|c| (f32::from(c) * keep).round() as u8);
+            if got == dark {
+                band += 1;
+            } else {
+                // Text: white blended over the darkened picture, lighter in every channel.
+                let lighter = got.iter().zip(dark).all(|(g, d)| *g > d);
+                assert!(lighter, "({xx},{y}) = {got:?}, band colour {dark:?}");
+                text += 1;
+            }
+        }
+    }
+    assert!(band > 0 && text > 50, "band {band} text {text} pixels");
+
+    win.set_status(None);
+    for _ in 0..3 {
+        win.show(&img, 160, 120).unwrap();
+    }
+    Xvfb::settle();
+    check_window(x, x0, y0);
+    assert_eq!(win.status_area(160, 120).unwrap(), None);
 }

@@ -6,9 +6,15 @@
 //! flags; every rank reduces a "stop" flag (a closed window or a quit anywhere ends the job on
 //! every rank with status 0); all ranks render and composite; display ranks upload their tile;
 //! a barrier (the swap lock); display ranks present.
+//!
+//! With `--panel` the controller also serves the browser panel (see [`crate::panel_link`]): it
+//! takes the panel's events before the camera broadcast, then broadcasts the panel's changes
+//! (a new transfer function, a screenshot request) so that every rank applies them to the same
+//! frame; after the frame it answers screenshots and pushes the frame's status to the pages.
 
 use crate::cli::{InteractiveArgs, RenderArgs};
 use crate::job::phase;
+use crate::panel_link::{JobView, PanelLink, Sync};
 use crate::render::Session;
 use anyhow::{bail, Result};
 use comm::{Communicator, ReduceOp};
@@ -26,9 +32,6 @@ pub fn run_display(
 ) -> Result<()> {
     if single_window && a.wall.is_some() {
         bail!("`tessera view` shows one window of --size; use `tessera display` for --wall");
-    }
-    if i.panel || i.panel_addr.is_some() {
-        bail!("--panel: the browser control panel is not built yet");
     }
     let comm = crate::job::start_mpi()?;
     run_on(&comm, mesh, a, i)
@@ -128,6 +131,47 @@ fn placement(wall: &Wall, rank: usize, desk: bool) -> Option<WindowPlacement> {
     })
 }
 
+/// With `--panel` (or `--panel-addr`): the histogram (collective), then the controller starts
+/// the servers and prints the one line `panel: URL`. Collective; `None` without the panel and
+/// on the other ranks.
+fn start_panel(
+    comm: &dyn Communicator,
+    session: &Session<'_>,
+    i: &InteractiveArgs,
+    is_controller: bool,
+) -> Result<Option<PanelLink>> {
+    if !(i.panel || i.panel_addr.is_some()) {
+        return Ok(None);
+    }
+    let range = session.data_range;
+    let histogram = session.histogram(crate::panel_link::HISTOGRAM_BINS, range)?;
+    let started = if is_controller {
+        let wall = session.wall();
+        let hello = panel::Hello {
+            presets: renderer::presets::NAMES
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            data_range: [range.0, range.1],
+            histogram,
+            ranks: comm.size(),
+            tiles: wall.tiles.len(),
+            wall: [wall.viewport.w.max(0) as u32, wall.viewport.h.max(0) as u32],
+        };
+        PanelLink::start(i.panel_addr.as_deref(), hello, session.transfer_function()).map(Some)
+    } else {
+        Ok(None)
+    };
+    let link = phase(comm, started)?;
+    if let Some(l) = &link {
+        use std::io::Write;
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "panel: {}", l.url())?;
+        out.flush()?;
+    }
+    Ok(link)
+}
+
 /// The interactive loop on `comm` (every rank calls it with the same arguments).
 pub fn run_on(
     comm: &dyn Communicator,
@@ -136,6 +180,7 @@ pub fn run_on(
     i: &InteractiveArgs,
 ) -> Result<()> {
     let rank = comm.rank();
+    let panel_on = i.panel || i.panel_addr.is_some();
     let mut session = Session::prepare(comm, mesh, a, None)?;
     let wall = session.wall().clone();
     let controller_rank = wall.controller().display_rank;
@@ -154,11 +199,14 @@ pub fn run_on(
     };
     let mut window = phase(comm, opened)?;
 
+    let mut link = start_panel(comm, &session, i, is_controller)?;
+
     let mut ctl = Controller::new(session.base_camera(), wall.viewport.h.max(1) as u32);
     let start = Instant::now();
     let mut frame = 0u64;
     let mut last_frame = Instant::now();
     let mut status_at = 0.0f64;
+    let mut meter = display::FrameMeter::default();
     let (mut chosen_preset, mut applied_preset) = (0u8, 0u8);
     loop {
         let t = start.elapsed().as_secs_f64();
@@ -180,6 +228,19 @@ pub fn run_on(
         } else if events.contains(&InputEvent::Close) {
             stop_here = true;
         }
+        let sync = match link.as_mut() {
+            Some(l) => {
+                let job = JobView {
+                    tf: session.transfer_function(),
+                    data_range: session.data_range,
+                    base_camera: session.base_camera(),
+                    bounds: session.bounds(),
+                    aspect: wall.viewport.w as f64 / wall.viewport.h.max(1) as f64,
+                };
+                l.take(job, &mut ctl, frame + 1)
+            }
+            None => Sync::default(),
+        };
         let mut bytes = FrameState {
             camera: ctl.camera,
             // Reduced resolution while the user interacts, when LOD is on.
@@ -198,9 +259,25 @@ pub fn run_on(
             break;
         }
 
+        let mut tf_changed = false;
         if state.preset != applied_preset && state.preset > 0 {
             phase(comm, session.set_preset(usize::from(state.preset - 1)))?;
             applied_preset = state.preset;
+            tf_changed = true;
+        }
+        let mut sync_ = Sync::default();
+        if panel_on {
+            let mut b = if is_controller {
+                sync.encode()?
+            } else {
+                Vec::new()
+            };
+            comm.broadcast(controller_rank, &mut b)?;
+            sync_ = phase(comm, Sync::decode(&b))?;
+            if let Some(tf) = sync_.tf.take() {
+                phase(comm, session.set_transfer_function(tf))?;
+                tf_changed = true;
+            }
         }
         session.set_lod(state.lod);
         let (outs, times) = session.frame(&state.camera)?;
@@ -223,20 +300,35 @@ pub fn run_on(
         frame += 1;
         let dt = last_frame.elapsed().as_secs_f64();
         last_frame = Instant::now();
-        if is_controller && state.status && t - status_at >= 1.0 {
-            status_at = t;
+        meter.record(start.elapsed().as_secs_f64());
+        let shot = if sync_.screenshot {
+            session.stitch_at(controller_rank, &outs)?
+        } else {
+            None
+        };
+        if let Some(l) = link.as_mut() {
+            l.after_frame(shot, tf_changed.then(|| session.transfer_function()));
+            l.status(panel::Status {
+                frame,
+                lod: if state.lod { "reduced" } else { "full" }.into(),
+                lod_enabled: ctl.lod,
+                frame_ms: dt * 1e3,
+                fps: meter.fps(),
+                tets_per_s: session.tets_in as f64 / dt.max(1e-9),
+                ranks: comm.size(),
+                tiles: wall.tiles.len(),
+            });
+        }
+        if is_controller {
             let tets_s = session.tets_partitioned as f64 / times.render_s.max(1e-9);
-            eprintln!(
-                "frame {frame}  {:.1} ms  {:.1} fps  {:.3e} tets/s  lod {}",
-                dt * 1e3,
-                1.0 / dt.max(1e-9),
-                tets_s,
-                if ctl.use_lod(t) {
-                    "on (interacting)"
-                } else {
-                    "full"
-                },
-            );
+            let line = display::status_line(frame, dt, meter.fps(), tets_s, state.lod);
+            if state.status && t - status_at >= 1.0 {
+                status_at = t;
+                eprintln!("{line}"); // the display benchmark reads these lines
+            }
+            if let Some(w) = window.as_mut() {
+                w.set_status(state.status.then_some(line));
+            }
         }
     }
     Ok(())

@@ -66,11 +66,22 @@ fn load_rgb(p: &Path) -> Rgb {
     (img.width(), img.height(), img.into_raw())
 }
 
-/// Max channel error between the screen region at (x0, y0) and an RGB image.
-fn region_error(shot: &[u8], x0: u32, y0: u32, img: &Rgb) -> u8 {
-    let (w, h, px) = img;
+/// A window's place on the screen, what it should show, and how many rows at its top the
+/// status line may cover (not compared).
+struct Region {
+    x0: u32,
+    y0: u32,
+    img: Rgb,
+    skip_rows: u32,
+}
+
+/// Max channel error between the screen region at (x0, y0) and an RGB image, below its
+/// first `skip_rows` rows.
+fn region_error(shot: &[u8], r: &Region) -> u8 {
+    let (x0, y0) = (r.x0, r.y0);
+    let (w, h, px) = &r.img;
     let mut err = 0u8;
-    for y in 0..*h {
+    for y in r.skip_rows..*h {
         for x in 0..*w {
             let s = (((y0 + y) * SCREEN.0 + x0 + x) * 3) as usize;
             let i = ((y * w + x) * 3) as usize;
@@ -82,16 +93,20 @@ fn region_error(shot: &[u8], x0: u32, y0: u32, img: &Rgb) -> u8 {
     err
 }
 
-/// Screenshots until every (x, y, image) region matches within 2/255 or `limit` passes.
+/// The height of the status line's band in a `w`×`h` window (the display crate's layout).
+fn status_band_h(w: u32, h: u32) -> u32 {
+    let mut o = display::StatusOverlay::default();
+    o.set_text(Some("frame 1".into()));
+    o.area(w, h).expect("status font").map_or(0, |a| a.h)
+}
+
+/// Screenshots until every region matches within 2/255 or `limit` passes.
 /// Returns the last errors.
-fn wait_for_match(x: &Xvfb, regions: &[(u32, u32, Rgb)], limit: Duration) -> Vec<u8> {
+fn wait_for_match(x: &Xvfb, regions: &[Region], limit: Duration) -> Vec<u8> {
     let t = Instant::now();
     loop {
         let errs: Vec<u8> = match x.screenshot() {
-            Ok(shot) => regions
-                .iter()
-                .map(|(x0, y0, img)| region_error(&shot, *x0, *y0, img))
-                .collect(),
+            Ok(shot) => regions.iter().map(|r| region_error(&shot, r)).collect(),
             Err(_) => vec![255; regions.len()],
         };
         if errs.iter().all(|&e| e <= 2) || t.elapsed() > limit {
@@ -147,7 +162,13 @@ fn view_scripted_drag_shows_render_azimuth_and_q_exits_0() {
                 60,
             )
         });
-        let errs = wait_for_match(&x, &[(0, 0, want.clone())], Duration::from_secs(20));
+        let region = Region {
+            x0: 0,
+            y0: 0,
+            img: want.clone(),
+            skip_rows: 0,
+        };
+        let errs = wait_for_match(&x, &[region], Duration::from_secs(20));
         (run.join().expect("runner"), errs)
     });
     let (out, errs) = child;
@@ -157,6 +178,143 @@ fn view_scripted_drag_shows_render_azimuth_and_q_exits_0() {
         "window vs render --azimuth -10: max channel error {}",
         errs[0]
     );
+}
+
+/// Renders synthetic:8 at 160×120 seen from `azimuth` degrees into `dir/sub/tile-0.png`.
+fn render_view(dir: &Path, sub: &str, azimuth: &str) -> Rgb {
+    let out = dir.join(sub);
+    let o = tessera(
+        &[
+            "render",
+            "synthetic:8",
+            "--size",
+            "160x120",
+            "--azimuth",
+            azimuth,
+            "--out",
+            out.to_str().unwrap_or(""),
+        ],
+        60,
+    );
+    assert_ok(&o, "tessera render");
+    load_rgb(&out.join("tile-0.png"))
+}
+
+/// Runs `tessera view synthetic:8 --size 160x120` with `script` while `watch` looks at the
+/// screen; returns the view's output and what `watch` returned.
+fn view_while<T: Send>(
+    x: &Xvfb,
+    dir: &Path,
+    script: &str,
+    watch: impl FnOnce(&Xvfb) -> T + Send,
+) -> (std::process::Output, T) {
+    let path = dir.join("s.txt");
+    std::fs::write(&path, script).expect("script");
+    let s = path.to_str().unwrap_or("");
+    std::thread::scope(|sc| {
+        let run = sc.spawn(|| {
+            tessera(
+                &["view", "synthetic:8", "--size", "160x120", "--script", s],
+                60,
+            )
+        });
+        let seen = watch(x);
+        (run.join().expect("runner"), seen)
+    })
+}
+
+#[test]
+fn a_drag_shows_reduced_detail_then_full_quality_within_half_a_second() {
+    let (x, _g) = screen();
+    let dir = tmp("lod");
+    let base = render_view(&dir, "base", "0");
+    let full = render_view(&dir, "az", "-10");
+    let region = |img: &Rgb| Region {
+        x0: 0,
+        y0: 0,
+        img: img.clone(),
+        skip_rows: 0,
+    };
+    let (base_r, full_r) = (region(&base), region(&full));
+    // One drag at t = 2 s; screenshots from the start, as fast as `import` goes.
+    let (out, seen) = view_while(&x, &dir, "at 2 drag left 20 0\nat 8 key q\n", |x| {
+        let t = Instant::now();
+        let (mut seen_base, mut moved, mut reduced, mut done) = (false, None, false, None);
+        while t.elapsed() < Duration::from_secs(7) && done.is_none() {
+            let Ok(shot) = x.screenshot() else { continue };
+            let now = t.elapsed();
+            if region_error(&shot, &base_r) <= 2 {
+                seen_base = true;
+            } else if seen_base && moved.is_none() {
+                moved = Some(now);
+            }
+            if moved.is_some() {
+                if region_error(&shot, &full_r) <= 2 {
+                    done = Some(now);
+                } else {
+                    reduced = true;
+                }
+            }
+        }
+        (moved, reduced, done)
+    });
+    assert_ok(&out, "tessera view");
+    let (Some(moved), Some(done)) = (seen.0, seen.2) else {
+        panic!("the drag never reached full quality: {seen:?}");
+    };
+    assert!(seen.1, "no reduced-detail frame was seen while interacting");
+    // Full quality 0.5 s after the input, plus a frame and a screenshot's latency.
+    let took = done.saturating_sub(moved);
+    eprintln!("full quality {took:?} after the first moved frame");
+    assert!(
+        took < Duration::from_millis(1200),
+        "full quality {took:?} after the first moved frame"
+    );
+}
+
+#[test]
+fn key_h_draws_the_status_line_in_the_window() {
+    let (x, _g) = screen();
+    let dir = tmp("status");
+    let base = render_view(&dir, "base", "0");
+    let band = status_band_h(160, 120);
+    let below = Region {
+        x0: 0,
+        y0: 0,
+        img: base.clone(),
+        skip_rows: band,
+    };
+    // Text pixels: much lighter on the screen than in the picture, in the band's rows.
+    let text_pixels = |shot: &[u8]| {
+        (0..band * 160)
+            .filter(|&i| {
+                let (sx, sy) = (i % 160, i / 160);
+                let s = ((sy * SCREEN.0 + sx) * 3) as usize;
+                let p = (i * 3) as usize;
+                (0..3).all(|c| shot[s + c] > base.2[p + c].saturating_add(60))
+            })
+            .count()
+    };
+    let (out, seen) = view_while(&x, &dir, "at 0 key h\nat 6 key q\n", |x| {
+        let t = Instant::now();
+        let mut last = (255u8, 0usize);
+        while t.elapsed() < Duration::from_secs(5) {
+            if let Ok(shot) = x.screenshot() {
+                last = (region_error(&shot, &below), text_pixels(&shot));
+                if last.0 <= 2 && last.1 > 30 {
+                    break;
+                }
+            }
+        }
+        last
+    });
+    assert_ok(&out, "tessera view");
+    assert!(
+        seen.0 <= 2,
+        "below the status line: max channel error {}",
+        seen.0
+    );
+    assert!(seen.1 > 30, "{} text pixels in the status band", seen.1);
 }
 
 /// A 2×2 wall of 160×90 tiles with 8-pixel mullions, each window on the screen where its tile
@@ -198,13 +356,14 @@ fn wall_2x2_on_4_ranks_matches_render_tiles_and_q_ends_every_rank() {
         ],
         Duration::from_secs(60),
     );
-    let regions: Vec<_> = (0..4)
-        .map(|i| {
-            (
-                ORIGINS[i].0,
-                ORIGINS[i].1,
-                load_rgb(&refdir.join(format!("tile-{i}.png"))),
-            )
+    // The controller (tile 0) shows the status line (key h) over its top rows.
+    let band = status_band_h(160, 90);
+    let regions: Vec<Region> = (0..4)
+        .map(|i| Region {
+            x0: ORIGINS[i].0,
+            y0: ORIGINS[i].1,
+            img: load_rgb(&refdir.join(format!("tile-{i}.png"))),
+            skip_rows: if i == 0 { band } else { 0 },
         })
         .collect();
 
@@ -255,20 +414,7 @@ fn killing_one_rank_ends_every_rank_within_10_s() {
         // Wait for the ranks (their command line names this test's script), then kill one.
         let t = Instant::now();
         let victim = loop {
-            let o = Command::new("pgrep")
-                .args(["-f", s])
-                .output()
-                .expect("pgrep");
-            let ranks: Vec<u32> = String::from_utf8_lossy(&o.stdout)
-                .split_whitespace()
-                .filter_map(|p| p.parse().ok())
-                .filter(|p: &u32| {
-                    let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
-                    cmd.split(|&b| b == 0)
-                        .next()
-                        .is_some_and(|a0| a0 == TESSERA.as_bytes())
-                })
-                .collect();
+            let ranks = ranks_running(s);
             if ranks.len() == 4 {
                 break ranks[2];
             }
@@ -292,13 +438,34 @@ fn killing_one_rank_ends_every_rank_within_10_s() {
             took < Duration::from_secs(10),
             "the job took {took:?} to end after the kill"
         );
+        let left = ranks_running(s);
+        assert!(left.is_empty(), "ranks still running: {left:?}");
     });
+}
+
+/// The pids of `tessera` processes whose command line names `script` (this test's ranks).
+fn ranks_running(script: &str) -> Vec<u32> {
+    let o = Command::new("pgrep")
+        .args(["-f", script])
+        .output()
+        .expect("pgrep");
+    String::from_utf8_lossy(&o.stdout)
+        .split_whitespace()
+        .filter_map(|p| p.parse().ok())
+        .filter(|p: &u32| {
+            let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
+            cmd.split(|&b| b == 0)
+                .next()
+                .is_some_and(|a0| a0 == TESSERA.as_bytes())
+        })
+        .collect()
 }
 
 #[test]
 fn losing_the_x_server_ends_view_without_a_hang() {
     let (_x, _g) = screen(); // one window test at a time
     let own = Xvfb::start(160, 120).expect("start a second Xvfb");
+    let own_display = own.display.clone();
     let dir = tmp("lost-x");
     let script = dir.join("s.txt");
     std::fs::write(&script, "at 120 key q\n").expect("script");
@@ -321,10 +488,13 @@ fn losing_the_x_server_ends_view_without_a_hang() {
         .spawn()
         .expect("run tessera view");
     std::thread::sleep(Duration::from_secs(3));
-    assert!(
-        child.try_wait().expect("wait").is_none(),
-        "view ended before the X server went away"
-    );
+    if let Some(st) = child.try_wait().expect("wait") {
+        let mut err = String::new();
+        if let Some(mut e) = child.stderr.take() {
+            let _ = std::io::Read::read_to_string(&mut e, &mut err);
+        }
+        panic!("view ended ({st}) before the X server went away:\n{err}");
+    }
     let t = Instant::now();
     drop(own);
     let status = loop {
@@ -337,7 +507,89 @@ fn losing_the_x_server_ends_view_without_a_hang() {
         );
         std::thread::sleep(Duration::from_millis(100));
     };
-    assert_ne!(status.code(), Some(124), "view hung until the timeout");
+    let mut err = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        std::io::Read::read_to_string(&mut e, &mut err).expect("read stderr");
+    }
+    // The ordinary error path (status 1, one line), not Xlib's exit or a timeout.
+    assert_eq!(status.code(), Some(1), "view: {status}\n{err}");
+    assert_one_lost_connection_line(&err, &own_display);
+}
+
+/// The lines of `stderr` outside mpirun's boxed notices.
+fn own_lines(stderr: &str) -> Vec<&str> {
+    let mut in_box = false;
+    stderr
+        .lines()
+        .filter(|l| {
+            if l.starts_with("-----") {
+                in_box = !in_box;
+                return false;
+            }
+            !in_box && !l.trim().is_empty()
+        })
+        .collect()
+}
+
+/// `stderr` is one `error:` line that names the lost X display, and nothing from Xlib.
+fn assert_one_lost_connection_line(stderr: &str, display: &str) {
+    let want = format!("error: lost the connection to the X server {display}");
+    assert_eq!(own_lines(stderr), [want.as_str()], "stderr:\n{stderr}");
+}
+
+/// Under mpirun: nothing from Xlib, and the only line (if rank 0 printed it before mpirun
+/// ended the job on another rank's exit status) names the lost X display.
+fn assert_lost_connection_under_mpirun(stderr: &str, display: &str) {
+    let want = format!("error: lost the connection to the X server {display}");
+    let own = own_lines(stderr);
+    assert!(
+        own.len() <= 1 && own.iter().all(|l| *l == want),
+        "stderr:\n{stderr}"
+    );
+}
+
+#[test]
+fn losing_the_x_server_ends_a_2_rank_display_within_10_s() {
+    let (_x, _g) = screen(); // one window test at a time
+    let own = Xvfb::start(SCREEN.0, SCREEN.1).expect("start a second Xvfb");
+    let own_display = own.display.clone();
+    let dir = tmp("lost-x-2");
+    let p = dir.join("wall.toml");
+    let mut text = String::new();
+    for (i, (x, y)) in ORIGINS[..2].iter().enumerate() {
+        text += &format!(
+            "[[tile]]\nid = {i}\nviewport = [{x}, {y}, 160, 90]\ndisplay_rank = {i}\nwindow = [{x}, {y}, 160, 90]\n\n"
+        );
+    }
+    std::fs::write(&p, text).expect("wall file");
+    let script = dir.join("s.txt");
+    std::fs::write(&script, "at 120 key q\n").expect("script");
+    let (w, s) = (p.to_str().unwrap_or(""), script.to_str().unwrap_or(""));
+    // Children inherit DISPLAY; the lock above keeps other tests from seeing this one.
+    std::env::set_var("DISPLAY", &own_display);
+    std::thread::scope(|sc| {
+        let run = sc.spawn(|| {
+            let args = ["display", "synthetic:8", "--wall", w, "--script", s];
+            tests::mpirun(2, TESSERA, &args, Duration::from_secs(60))
+        });
+        let t = Instant::now();
+        while window_id(&own, "tessera — tile 1").is_none() {
+            assert!(t.elapsed() < Duration::from_secs(30), "no window appeared");
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        std::thread::sleep(Duration::from_secs(1));
+        let killed = Instant::now();
+        drop(own);
+        let out = run.join().expect("runner");
+        let took = killed.elapsed();
+        assert!(
+            took < Duration::from_secs(10),
+            "the job took {took:?} to end"
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{}\n{err}", out.status);
+        assert_lost_connection_under_mpirun(&err, &own_display);
+    });
 }
 
 /// The X id of the window titled `title`, from `xwininfo -root -tree`.
@@ -395,5 +647,6 @@ fn a_wall_rank_losing_its_x_connection_ends_the_job_within_10_s() {
             !out.status.success(),
             "a rank that lost its display fails the job"
         );
+        assert_lost_connection_under_mpirun(&String::from_utf8_lossy(&out.stderr), &x.display);
     });
 }
