@@ -4,11 +4,15 @@
 //! Each region is cut across the longest axis of its cells' centroid bounds so that the lower
 //! side gets ⌊n·⌊k/2⌋/k⌋ of its n cells (k = leaves below it), which gives every leaf ⌊N/P⌋ or
 //! ⌈N/P⌉ cells and one convex box for any P. The cut goes through the gap between the largest
-//! centroid coordinate below and the smallest above; when the split rank falls inside a run of
-//! equal coordinates the cut lies on that value and the equal cells are divided by global cell
-//! index (a second selection over their ids), so the count split stays exact.
+//! centroid coordinate below and the smallest above; every plane there splits the cells alike,
+//! so the one whose clipping adds the fewest tets is taken (a plane just outside a layer of
+//! vertices splits its cells 1 + 3, one through the middle of a slab 2 + 2). When the split
+//! rank falls inside a run of equal coordinates the cut lies on that value and the equal cells
+//! are divided by global cell index (a second selection over their ids), so the count split
+//! stays exact.
 
 use crate::dselect::{select_all, DistSel};
+use crate::fewest::{added_tets, fewest_crossing_cuts, Choice, Want};
 use crate::select::{f64_key, key_f64};
 use crate::tree::{split_box, KdTree, Node};
 use crate::CutRule;
@@ -21,8 +25,11 @@ pub(crate) trait Cells {
     fn len(&self) -> usize;
     /// Centroid of local cell `c`.
     fn centroid(&self, c: u32) -> DVec3;
-    /// Extent of local cell `c` along `axis` (for the fewest-crossings rule).
-    fn extent(&self, c: u32, axis: usize) -> (f64, f64);
+    /// Corners of local cell `c` (for placing cuts where clipping adds the fewest tets).
+    fn corners(&self, c: u32) -> [DVec3; 4];
+    /// The largest distance from any cell's centroid to its corners along each axis, over all
+    /// ranks: a cell whose centroid is farther than that from a plane cannot straddle it.
+    fn reach(&self) -> DVec3;
 }
 
 /// The tree and the leaf each local cell's centroid fell into.
@@ -50,6 +57,8 @@ struct Cut {
     id_limit: u64,
     /// For the fewest-crossings rule: the plane, with cells split by centroid < plane.
     plane: Option<f64>,
+    /// The region's centroid bounds over all ranks.
+    cbox: Aabb,
 }
 
 /// Builds a kd-tree of `parts` leaves over the cells of every rank. `gid_base` is this rank's
@@ -90,16 +99,37 @@ pub(crate) fn build(
         let mut cuts = region_cuts(comm, cells, &active)?;
         match rule {
             CutRule::Median => median_cuts(comm, cells, gid_base, &active, &mut cuts)?,
-            CutRule::FewestCrossings => fewest_crossing_cuts(comm, cells, &active, &mut cuts)?,
+            CutRule::FewestCrossings => {
+                median_cuts(comm, cells, gid_base, &active, &mut cuts)?;
+                let wants: Vec<Want<'_>> = active
+                    .iter()
+                    .zip(&cuts)
+                    .map(|(r, c)| Want {
+                        cells: &r.cells,
+                        cbox: c.cbox,
+                        n: c.n,
+                        below: c.below,
+                        median: (c.below > 0 && c.below < c.n).then(|| (c.axis, key_f64(c.key))),
+                    })
+                    .collect();
+                let chosen = fewest_crossing_cuts(comm, cells, &wants)?;
+                for (cut, choice) in cuts.iter_mut().zip(chosen) {
+                    if let Some(Choice::Plane(axis, plane)) = choice {
+                        cut.axis = axis;
+                        cut.plane = Some(plane);
+                    }
+                }
+            }
         }
         // Split every region's cells and find the gap around each cut.
         let mut halves = Vec::with_capacity(active.len());
         let mut gaps = Vec::with_capacity(2 * active.len());
-        for (r, cut) in active.iter().zip(&cuts) {
+        for (r, cut) in active.iter_mut().zip(&cuts) {
             let (mut lo_max, mut hi_min) = (f64::NEG_INFINITY, f64::INFINITY);
             let mut lower = Vec::new();
             let mut upper = Vec::new();
-            for &c in &r.cells {
+            // The region's list is freed as its halves are made.
+            for c in std::mem::take(&mut r.cells) {
                 let x = cells.centroid(c)[cut.axis];
                 if goes_below(cut, x, gid_base + u64::from(c)) {
                     lo_max = lo_max.max(x);
@@ -113,11 +143,13 @@ pub(crate) fn build(
             halves.push((lower, upper));
         }
         comm.allreduce_f64(&mut gaps, ReduceOp::Max)?;
+        let in_gap = planes_in_gaps(comm, cells, &cuts, &halves, &gaps)?;
         for (j, ((r, cut), (lower, upper))) in active.into_iter().zip(&cuts).zip(halves).enumerate()
         {
             let (a, b) = (gaps[2 * j], -gaps[2 * j + 1]);
             let value = cut
                 .plane
+                .or(in_gap[j])
                 .unwrap_or_else(|| gap_plane(a, b, &r.bx, cut.axis));
             let (lo, hi) = (r.bx.min[cut.axis], r.bx.max[cut.axis]);
             let value = if lo <= hi { value.clamp(lo, hi) } else { value };
@@ -163,6 +195,68 @@ fn goes_below(cut: &Cut, x: f64, gid: u64) -> bool {
     }
     let k = f64_key(x);
     k < cut.key || (k == cut.key && gid < cut.id_limit)
+}
+
+/// Planes tried across each gap between the two middle centroids, ends included.
+const GAP_CANDIDATES: usize = 33;
+
+/// For every count-split cut whose two middle centroids differ (`a < b`), the plane in
+/// `[a, b]` whose clipping adds the fewest tets (any of them splits the cells alike); the
+/// middle wins ties. `None` where there is no gap. One pass over the cells near each gap and
+/// one `allreduce`. Collective.
+fn planes_in_gaps(
+    comm: &dyn Communicator,
+    cells: &dyn Cells,
+    cuts: &[Cut],
+    halves: &[(Vec<u32>, Vec<u32>)],
+    gaps: &[f64],
+) -> Result<Vec<Option<f64>>, CommError> {
+    let m = GAP_CANDIDATES;
+    let reach = cells.reach();
+    let gap = |j: usize| (gaps[2 * j], -gaps[2 * j + 1]);
+    let open = |j: usize| {
+        let (a, b) = gap(j);
+        cuts[j].plane.is_none() && a.is_finite() && b.is_finite() && a < b
+    };
+    let planes = |j: usize| {
+        let (a, b) = gap(j);
+        (0..m)
+            .map(|i| a + (b - a) * i as f64 / (m - 1) as f64)
+            .collect::<Vec<f64>>()
+    };
+    let mut added = vec![0u64; m * cuts.len()];
+    for (j, (cut, (lower, upper))) in cuts.iter().zip(halves).enumerate() {
+        if !open(j) {
+            continue;
+        }
+        let ps = planes(j);
+        let (a, b) = gap(j);
+        let (lo, hi) = (a - reach[cut.axis], b + reach[cut.axis]);
+        let mut diff = vec![0i64; m + 1];
+        for &c in lower.iter().chain(upper) {
+            let x = cells.centroid(c)[cut.axis];
+            if lo <= x && x <= hi {
+                added_tets(&ps, cells.corners(c).map(|p| p[cut.axis]), &mut diff);
+            }
+        }
+        let mut run = 0i64;
+        for (slot, d) in added[m * j..m * (j + 1)].iter_mut().zip(&diff) {
+            run += d;
+            *slot = run.max(0) as u64;
+        }
+    }
+    comm.allreduce_u64(&mut added, ReduceOp::Sum)?;
+    Ok((0..cuts.len())
+        .map(|j| {
+            open(j).then(|| {
+                let h = &added[m * j..m * (j + 1)];
+                let best = (0..m)
+                    .min_by_key(|&i| (h[i], i.abs_diff(m / 2)))
+                    .unwrap_or(m / 2);
+                planes(j)[best]
+            })
+        })
+        .collect())
 }
 
 /// The plane in the gap between `a` (largest coordinate below) and `b` (smallest above).
@@ -220,6 +314,7 @@ fn region_cuts(
                 key: 0,
                 id_limit: 0,
                 plane: None,
+                cbox: b,
             }
         })
         .collect())
@@ -280,96 +375,6 @@ fn median_cuts(
             .result
             .ok_or_else(|| CommError::Invalid("id selection did not finish".into()))?;
         cuts[j].id_limit = got.key;
-    }
-    Ok(())
-}
-
-/// Candidate planes per region for the fewest-crossings rule.
-const CANDIDATES: usize = 256;
-/// The split may move this fraction of the region's cells away from the median's.
-const BALANCE_SLACK: f64 = 0.02;
-
-/// Among planes whose split is within 2% of the median's, the one crossing the fewest cells.
-fn fewest_crossing_cuts(
-    comm: &dyn Communicator,
-    cells: &dyn Cells,
-    active: &[Region],
-    cuts: &mut [Cut],
-) -> Result<(), CommError> {
-    // The window: centroid coordinates at ranks below ± slack.
-    let mut sels = Vec::new();
-    let mut owners = Vec::new();
-    for (j, cut) in cuts.iter().enumerate() {
-        if cut.n == 0 {
-            continue;
-        }
-        let slack = (BALANCE_SLACK * cut.n as f64) as u64;
-        let lo = cut.below.saturating_sub(slack).min(cut.n - 1);
-        let hi = (cut.below + slack).min(cut.n - 1);
-        for k in [lo, hi] {
-            sels.push(DistSel::new(active[j].cells.clone(), cut.n, k));
-            owners.push(j);
-        }
-    }
-    let axes: Vec<usize> = owners.iter().map(|&j| cuts[j].axis).collect();
-    select_all(comm, &mut sels, &|i, c| f64_key(cells.centroid(c)[axes[i]]))?;
-    let mut windows = vec![(0.0, 0.0); cuts.len()];
-    for (pair, js) in sels.chunks(2).zip(owners.chunks(2)) {
-        let key = |s: &DistSel| s.result.map(|r| key_f64(r.key)).unwrap_or(0.0);
-        windows[js[0]] = (key(&pair[0]), key(&pair[1]));
-    }
-    // Histograms of crossings and of centroids below each candidate plane.
-    let m = CANDIDATES + 1;
-    let mut hist = vec![0u64; 2 * m * cuts.len()];
-    for (j, (r, cut)) in active.iter().zip(cuts.iter()).enumerate() {
-        if cut.n == 0 {
-            continue;
-        }
-        let (lo, hi) = windows[j];
-        let planes: Vec<f64> = (0..m)
-            .map(|i| lo + (hi - lo) * i as f64 / CANDIDATES as f64)
-            .collect();
-        let h = &mut hist[2 * m * j..2 * m * (j + 1)];
-        let (cross, below) = h.split_at_mut(m);
-        let mut cross_diff = vec![0i64; m + 1];
-        let mut below_hist = vec![0u64; m + 1];
-        for &c in &r.cells {
-            let (a, b) = cells.extent(c, cut.axis);
-            // planes strictly inside (a, b)
-            let first = planes.partition_point(|&p| p <= a);
-            let end = planes.partition_point(|&p| p < b);
-            if first < end {
-                cross_diff[first] += 1;
-                cross_diff[end] -= 1;
-            }
-            // centroid < plane for planes after the centroid
-            let x = cells.centroid(c)[cut.axis];
-            below_hist[planes.partition_point(|&p| p <= x)] += 1;
-        }
-        let (mut run, mut acc) = (0i64, 0u64);
-        for i in 0..m {
-            run += cross_diff[i];
-            acc += below_hist[i];
-            cross[i] = run.max(0) as u64;
-            below[i] = acc;
-        }
-    }
-    comm.allreduce_u64(&mut hist, ReduceOp::Sum)?;
-    for (j, cut) in cuts.iter_mut().enumerate() {
-        if cut.n == 0 {
-            continue;
-        }
-        let h = &hist[2 * m * j..2 * m * (j + 1)];
-        let (cross, below) = h.split_at(m);
-        let slack = (BALANCE_SLACK * cut.n as f64).max(1.0);
-        let (lo, hi) = windows[j];
-        let best = (0..m)
-            .filter(|&i| (below[i] as f64 - cut.below as f64).abs() <= slack)
-            .min_by_key(|&i| (cross[i], below[i].abs_diff(cut.below)));
-        cut.plane = Some(match best {
-            Some(i) => lo + (hi - lo) * i as f64 / CANDIDATES as f64,
-            None => lo + (hi - lo) * 0.5,
-        });
     }
     Ok(())
 }

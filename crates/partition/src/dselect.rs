@@ -5,7 +5,7 @@
 //! are left) and one `allreduce` of five class counts per selection, whatever the number of
 //! regions. The candidates never move; each rank keeps the local indices of its own.
 
-use crate::select::{classify, locate, pivot_ranks, sample_size, select_owned, Selected, SplitMix};
+use crate::select::{classify, locate, pivot_ranks, sample_size, select_ranks, Selected, SplitMix};
 use crate::select::{EQ_U, EQ_V};
 use comm::{CommError, Communicator, ReduceOp};
 
@@ -20,6 +20,11 @@ pub(crate) struct DistSel {
     k: u64,
     less_off: u64,
     pub(crate) result: Option<Selected>,
+    /// Comparisons this rank made classifying its own candidates.
+    pub(crate) cmps_local: u64,
+    /// Comparisons of the serial steps every rank repeats alike (pivots from the gathered
+    /// sample, the final gathered candidates): counted once for the whole selection.
+    pub(crate) cmps_shared: u64,
 }
 
 impl DistSel {
@@ -31,6 +36,8 @@ impl DistSel {
             k,
             less_off: 0,
             result: None,
+            cmps_local: 0,
+            cmps_shared: 0,
         }
     }
 }
@@ -61,7 +68,6 @@ pub(crate) fn select_all(
     key: &dyn Fn(usize, u32) -> u64,
 ) -> Result<(), CommError> {
     let mut round = 0u64;
-    let mut scratch = 0u64;
     loop {
         let active: Vec<usize> = (0..sels.len())
             .filter(|&i| sels[i].result.is_none())
@@ -112,29 +118,33 @@ pub(crate) fn select_all(
                         gathered.len()
                     )));
                 }
-                let mut local_rng = SplitMix(round);
-                let got = select_owned(gathered, s.k as usize, &mut scratch, &mut local_rng);
+                // The same generator on every rank: the same answer everywhere.
+                let mut shared_rng = SplitMix(round);
+                let k = [s.k as usize];
+                let got = select_ranks(gathered, &k, &mut s.cmps_shared, &mut shared_rng)[0];
                 s.result = Some(Selected {
                     less: s.less_off + got.less,
                     ..got
                 });
             } else {
-                gathered.sort_unstable();
                 let (lo, hi) = pivot_ranks(gathered.len(), s.n, s.k);
-                pivots.push((i, gathered[lo], gathered[hi]));
+                let mut shared_rng = SplitMix(round);
+                let got = select_ranks(gathered, &[lo, hi], &mut s.cmps_shared, &mut shared_rng);
+                pivots.push((i, got[0].key, got[1].key));
             }
         }
         if !pivots.is_empty() {
             let mut counts = vec![0u64; 5 * pivots.len()];
             let mut labels = Vec::with_capacity(pivots.len());
             for (j, &(i, u, v)) in pivots.iter().enumerate() {
-                let s = &sels[i];
-                let low_first = 2 * s.k < s.n;
+                let s = &mut sels[i];
+                let low_first = 2 * s.k >= s.n;
+                let cmps = &mut s.cmps_local;
                 let l: Vec<u8> = s
                     .cand
                     .iter()
                     .map(|&c| {
-                        let class = classify(key(i, c), u, v, low_first, &mut scratch);
+                        let class = classify(key(i, c), u, v, low_first, cmps);
                         counts[5 * j + usize::from(class)] += 1;
                         class
                     })
@@ -173,5 +183,62 @@ pub(crate) fn select_all(
             }
         }
         round += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use comm::threads;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The median of `keys` spread in blocks over `p` thread ranks: the answer and the
+    /// comparisons of the whole selection (every rank's own plus the shared ones once).
+    fn distributed_median(keys: &[u64], p: usize) -> (Selected, u64) {
+        let n = keys.len();
+        let got = threads::run(p, |c| {
+            let (lo, hi) = (n * c.rank() / p, n * (c.rank() + 1) / p);
+            let cand = (lo as u32..hi as u32).collect();
+            let mut sels = vec![DistSel::new(cand, n as u64, n as u64 / 2)];
+            select_all(c, &mut sels, &|_, i| keys[i as usize]).map(|()| {
+                let s = &sels[0];
+                (s.result, s.cmps_local, s.cmps_shared)
+            })
+        });
+        let got: Vec<_> = got
+            .into_iter()
+            .map(|r| r.expect("no panic").expect("selection"))
+            .collect();
+        assert!(got.iter().all(|g| g.0 == got[0].0 && g.2 == got[0].2));
+        let local: u64 = got.iter().map(|g| g.1).sum();
+        (got[0].0.expect("a result"), local + got[0].2)
+    }
+
+    #[test]
+    fn distributed_median_comparisons_at_most_1_6_n() {
+        let n = 1usize << 20;
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let random: Vec<u64> = (0..n).map(|_| rng.gen()).collect();
+        let sorted: Vec<u64> = (0..n as u64).collect();
+        let equal = vec![7u64; n];
+        for (name, keys) in [
+            ("random", &random),
+            ("sorted", &sorted),
+            ("all-equal", &equal),
+        ] {
+            let mut s = keys.clone();
+            s.sort_unstable();
+            let key = s[n / 2];
+            let less = s.partition_point(|&x| x < key) as u64;
+            let equal = s.partition_point(|&x| x <= key) as u64 - less;
+            for p in [1, 3] {
+                let (got, cmps) = distributed_median(keys, p);
+                assert_eq!(got, Selected { key, less, equal }, "{name}, P = {p}");
+                let ratio = cmps as f64 / n as f64;
+                eprintln!("{name}, P = {p}: {ratio:.3} n comparisons");
+                assert!(ratio <= 1.6, "{name}, P = {p}: {ratio:.3} n comparisons");
+            }
+        }
     }
 }

@@ -269,13 +269,12 @@ impl<'s, 'a> Emitter<'s, 'a> {
         let got = comm.alltoallv(&sends)?;
         drop(sends);
         let mut counts = Vec::with_capacity(got.len());
-        let mut points = Vec::new();
-        for (r, buf) in got.iter().enumerate() {
-            let vals = f64s(buf, 3, r, "positions")?;
+        let mut points = Vec::with_capacity(got.iter().map(|b| b.len() / 24).sum());
+        for (r, buf) in got.into_iter().enumerate() {
+            let vals = f64s(&buf, 3, r, "positions")?;
             counts.push(vals.len() / 3);
             points.extend(vals.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2])));
         }
-        drop(got);
         if points.len() > u32::MAX as usize {
             return Err(PartitionError::Input {
                 rank: comm.rank(),
@@ -293,9 +292,10 @@ impl<'s, 'a> Emitter<'s, 'a> {
                 .map(|b| pack_points(&b.orig, &b.new_src, values, comps))
                 .collect();
             let got = comm.alltoallv(&sends)?;
+            drop(sends);
             let mut all = Vec::with_capacity(points.len() * comps);
-            for (r, buf) in got.iter().enumerate() {
-                let vals = f64s(buf, comps, r, "point array")?;
+            for (r, buf) in got.into_iter().enumerate() {
+                let vals = f64s(&buf, comps, r, "point array")?;
                 if vals.len() != counts[r] * comps {
                     return Err(short(r, "point array"));
                 }
@@ -306,15 +306,20 @@ impl<'s, 'a> Emitter<'s, 'a> {
         // Groups: connectivity, then cell arrays.
         let mut groups = Vec::with_capacity(src.groups.len());
         for (g, gs) in src.groups.iter().enumerate() {
+            // Each outbox's connectivity is freed as it is packed.
             let sends: Vec<Vec<u8>> = boxes
-                .iter()
-                .map(|b| b.conn[g].iter().flat_map(|x| x.to_le_bytes()).collect())
+                .iter_mut()
+                .map(|b| {
+                    let conn = std::mem::take(&mut b.conn[g]);
+                    conn.iter().flat_map(|x| x.to_le_bytes()).collect()
+                })
                 .collect();
             let got = comm.alltoallv(&sends)?;
-            let mut conn = Vec::new();
+            drop(sends);
+            let mut conn = Vec::with_capacity(got.iter().map(|b| b.len() / 4).sum());
             let mut cells_from = Vec::with_capacity(got.len());
             let mut base = 0u32;
-            for (r, buf) in got.iter().enumerate() {
+            for (r, buf) in got.into_iter().enumerate() {
                 if buf.len() % (4 * gs.arity) != 0 {
                     return Err(short(r, "connectivity"));
                 }
@@ -345,9 +350,10 @@ impl<'s, 'a> Emitter<'s, 'a> {
                     })
                     .collect();
                 let got = comm.alltoallv(&sends)?;
+                drop(sends);
                 let mut all = Vec::new();
-                for (r, buf) in got.iter().enumerate() {
-                    let vals = f64s(buf, comps, r, "cell array")?;
+                for (r, buf) in got.into_iter().enumerate() {
+                    let vals = f64s(&buf, comps, r, "cell array")?;
                     if vals.len() != cells_from[r] * comps {
                         return Err(short(r, "cell array"));
                     }

@@ -17,6 +17,7 @@ mod build;
 pub mod clip;
 mod dselect;
 mod exchange;
+mod fewest;
 pub mod fixtures;
 mod pipeline;
 pub mod select;
@@ -40,7 +41,8 @@ pub enum CutRule {
     /// The paper's rule: the median centroid, an exact count split.
     #[default]
     Median,
-    /// Among planes whose split is within 2% of the median's, the one crossing fewest cells.
+    /// Among planes on any axis whose split is within 2% of the median's, the one whose
+    /// clipping adds the fewest tets (the median's own cut among them).
     FewestCrossings,
 }
 

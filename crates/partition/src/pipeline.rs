@@ -206,6 +206,8 @@ fn decode_schema(b: &[u8]) -> Schema {
 struct TetCells<'a> {
     mesh: &'a TetMesh,
     centroids: Vec<DVec3>,
+    /// See [`Cells::reach`].
+    reach: DVec3,
 }
 
 impl Cells for TetCells<'_> {
@@ -215,16 +217,11 @@ impl Cells for TetCells<'_> {
     fn centroid(&self, c: u32) -> DVec3 {
         self.centroids[c as usize]
     }
-    fn extent(&self, c: u32, axis: usize) -> (f64, f64) {
-        let t = self.mesh.tets[c as usize];
-        let mut lo = f64::INFINITY;
-        let mut hi = f64::NEG_INFINITY;
-        for p in t {
-            let x = self.mesh.points[p as usize][axis];
-            lo = lo.min(x);
-            hi = hi.max(x);
-        }
-        (lo, hi)
+    fn corners(&self, c: u32) -> [DVec3; 4] {
+        self.mesh.tets[c as usize].map(|p| self.mesh.points[p as usize])
+    }
+    fn reach(&self) -> DVec3 {
+        self.reach
     }
 }
 
@@ -241,10 +238,18 @@ fn prepare<'a>(
     mesh: &'a TetMesh,
     surface: &Surface,
 ) -> Result<Prepared<'a>, PartitionError> {
+    let mut reach = DVec3::ZERO;
     let centroids: Vec<DVec3> = mesh
         .tets
         .iter()
-        .map(|t| t.iter().map(|&p| mesh.points[p as usize]).sum::<DVec3>() * 0.25)
+        .map(|t| {
+            let corners = t.map(|p| mesh.points[p as usize]);
+            let c = corners.iter().sum::<DVec3>() * 0.25;
+            for p in corners {
+                reach = reach.max((p - c).abs());
+            }
+            c
+        })
         .collect();
     let counts = comm.allgather(&(mesh.tets.len() as u64).to_le_bytes())?;
     let counts: Vec<u64> = counts
@@ -254,14 +259,22 @@ fn prepare<'a>(
     let gid_base = counts[..comm.rank()].iter().sum();
     let total = counts.iter().sum();
     let b = mesh.bounds().union(&surface.bounds());
-    let mut f = [b.min.x, b.min.y, b.min.z, -b.max.x, -b.max.y, -b.max.z];
+    let mut f = [
+        b.min.x, b.min.y, b.min.z, -b.max.x, -b.max.y, -b.max.z, -reach.x, -reach.y, -reach.z,
+    ];
     comm.allreduce_f64(&mut f, ReduceOp::Min)?;
+    // A little more than the farthest corner, so rounding cannot leave a straddler out.
+    let reach = DVec3::new(-f[6], -f[7], -f[8]) * (1.0 + 1e-9);
     let root = Aabb::new(
         DVec3::new(f[0], f[1], f[2]),
         DVec3::new(-f[3], -f[4], -f[5]),
     );
     Ok(Prepared {
-        cells: TetCells { mesh, centroids },
+        cells: TetCells {
+            mesh,
+            centroids,
+            reach,
+        },
         gid_base,
         total,
         root,
@@ -478,25 +491,33 @@ pub fn partition(
         opts.rule,
     )?;
     seconds.select = lap(&mut t);
-    let source = source_of(&mesh, &schema);
-    let mut emitter = Emitter::new(&source, comm.size());
-    let (_, straddling) = route_tets(&built.tree, &mesh, &mut emitter, &|l| l);
-    seconds.clip = lap(&mut t);
-    let (got, plan) = emitter.exchange(comm)?;
-    let out_mesh = into_mesh(got, &schema, sc[0]);
-    let out_surface = partition_surface(comm, &built.tree, &surface, &schema)?;
-    seconds.exchange = lap(&mut t);
-    let me = comm.rank();
+    let total = prep.total;
+    // The centroids are not needed past the tree: freed before the pieces are made.
+    drop(prep);
     // Cells are counted per leaf where they were, then summed.
     let mut totals = vec![0u64; comm.size() + 2];
     for &l in &built.leaf_of_cell {
         totals[l as usize] += 1;
     }
+    let tree = built.tree;
+    drop(built.leaf_of_cell);
+    let source = source_of(&mesh, &schema);
+    let mut emitter = Emitter::new(&source, comm.size());
+    let (_, straddling) = route_tets(&tree, &mesh, &mut emitter, &|l| l);
+    seconds.clip = lap(&mut t);
+    let (got, plan) = emitter.exchange(comm)?;
+    drop(source);
+    drop(mesh);
+    let out_mesh = into_mesh(got, &schema, sc[0]);
+    let out_surface = partition_surface(comm, &tree, &surface, &schema)?;
+    drop(surface);
+    seconds.exchange = lap(&mut t);
+    let me = comm.rank();
     totals[comm.size()] = straddling;
     totals[comm.size() + 1] = out_mesh.tets.len() as u64;
     comm.allreduce_u64(&mut totals, ReduceOp::Sum)?;
     let stats = PartitionStats {
-        cells_total: prep.total,
+        cells_total: total,
         cells_assigned: totals[me],
         tets_out: out_mesh.tets.len() as u64,
         cells_straddling: totals[comm.size()],
@@ -504,12 +525,12 @@ pub fn partition(
         peak_rss_bytes: peak_rss_bytes(),
         seconds: max_seconds(comm, seconds)?,
     };
-    let my_box = built.tree.boxes()[me];
+    let my_box = tree.boxes()[me];
     Ok(Partitioned {
         mesh: out_mesh,
         surface: out_surface,
         my_box,
-        tree: built.tree,
+        tree,
         stats,
         plan,
     })

@@ -252,3 +252,67 @@ fn the_plan_moves_a_new_time_step_without_repartitioning() {
         assert!(out.plan.move_values(c, &step[..step.len() / 2], 1).is_err());
     });
 }
+
+/// Tets a plane at `p` along `axis` adds to `mesh` by the 1 + 3 / 2 + 2 count, computed
+/// directly from every tet's corners.
+fn added_by_plane(mesh: &TetMesh, axis: usize, p: f64) -> u64 {
+    mesh.tets
+        .iter()
+        .map(|t| {
+            let mut v = t.map(|i| mesh.points[i as usize][axis]);
+            v.sort_by(f64::total_cmp);
+            if (v[0] < p && p < v[1]) || (v[2] < p && p < v[3]) {
+                3
+            } else if v[1] < p && p < v[2] {
+                5
+            } else {
+                0
+            }
+        })
+        .sum()
+}
+
+#[test]
+fn the_median_cut_takes_the_cheapest_plane_between_the_middle_centroids() {
+    let full = jittered_grid([8, 6, 5], 0.1, 12);
+    let n = full.tets.len();
+    let outs = on_ranks(2, |c| {
+        let input = take(&full, share(n, 2, c.rank(), Layout::Even));
+        let out = partition(c, input, Surface::default(), &PartitionOptions::default()).unwrap();
+        (out.tree, out.stats.tets_total)
+    });
+    let (tree, tets) = &outs[0];
+    let partition::Node::Split { axis, value, .. } = tree.nodes()[0] else {
+        panic!("no cut")
+    };
+    // The two middle centroids along the cut's axis, computed here.
+    let mut xs: Vec<f64> = full
+        .tets
+        .iter()
+        .map(|t| {
+            t.iter()
+                .map(|&i| full.points[i as usize][axis])
+                .sum::<f64>()
+                * 0.25
+        })
+        .collect();
+    xs.sort_by(f64::total_cmp);
+    let (a, b) = (xs[n / 2 - 1], xs[n / 2]);
+    assert!(
+        a < b && a <= value && value <= b,
+        "{value} outside [{a}, {b}]"
+    );
+    let best = (0..33)
+        .map(|i| added_by_plane(&full, axis, a + (b - a) * i as f64 / 32.0))
+        .min()
+        .unwrap();
+    let mid = added_by_plane(&full, axis, 0.5 * (a + b));
+    let got = added_by_plane(&full, axis, value);
+    assert_eq!(
+        got, best,
+        "plane {value} adds {got}, the best in the gap {best}"
+    );
+    // This mesh is one where the middle of the gap is not the cheapest plane.
+    assert!(got < mid, "{got} vs {mid} in the middle");
+    assert_eq!(*tets, n as u64 + got);
+}

@@ -8,6 +8,10 @@
 //! `partition_check: CASE ok` on rank 0 per case and
 //! `partition_check rank R of N: all K cases passed` on every rank; a failure prints its message
 //! and aborts the job with status 2.
+//!
+//! `partition_check --memory N` instead measures memory: every rank makes its z-slab of
+//! `synthetic:N`, resets its peak resident set (`/proc/self/clear_refs`), partitions, and
+//! prints its input and output sizes and the peak above its resident set before the partition.
 
 use std::process::ExitCode;
 
@@ -168,11 +172,72 @@ fn nan_case(world: &dyn Communicator) -> Result<(), String> {
     }
 }
 
+/// Heap bytes of a mesh's points, tets and arrays.
+fn mesh_bytes(m: &TetMesh) -> u64 {
+    let arrays: usize = m
+        .point_arrays
+        .iter()
+        .chain(&m.cell_arrays)
+        .map(|a| a.values.len())
+        .sum();
+    (24 * m.points.len() + 16 * m.tets.len() + 8 * arrays) as u64
+}
+
+/// A `kB` field of `/proc/self/status`, in bytes (0 where unreadable).
+fn status_bytes(field: &str) -> u64 {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix(field))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        .map_or(0, |kb| kb * 1024)
+}
+
+/// `--memory N`: the peak memory of one partition of `synthetic:N` on every rank.
+fn memory(world: &dyn Communicator, n: usize) -> Result<(), String> {
+    let (rank, size) = (world.rank(), world.size());
+    let input = mesh::synthetic::synthetic_share(n, rank, size);
+    let input_bytes = mesh_bytes(&input);
+    // Linux: "5" resets VmHWM to the current resident set.
+    std::fs::write("/proc/self/clear_refs", "5").map_err(|e| format!("clear_refs: {e}"))?;
+    let before = status_bytes("VmRSS:");
+    let out = partition(
+        world,
+        input,
+        Surface::default(),
+        &PartitionOptions::default(),
+    )
+    .map_err(|e| e.to_string())?;
+    let peak = status_bytes("VmHWM:");
+    let share = mesh_bytes(&out.mesh);
+    let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
+    let above = peak.saturating_sub(before);
+    println!(
+        "partition_check memory rank {rank} of {size}: input {:.1} MiB, share {:.1} MiB, peak \
+         above the resident input {:.1} MiB; peak / (input + 2 share) = {:.2}",
+        mib(input_bytes),
+        mib(share),
+        mib(above),
+        (input_bytes + above) as f64 / (input_bytes + 2 * share) as f64
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let Some(world) = tests::init_world() else {
         return ExitCode::FAILURE;
     };
     let (rank, size) = (world.rank(), world.size());
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if let Some(i) = args.iter().position(|a| a == "--memory") {
+        let n = args.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(40);
+        if let Err(e) = memory(&world, n) {
+            eprintln!("partition_check rank {rank} of {size}: memory FAILED: {e}");
+            world.abort(2);
+        }
+        drop(world);
+        return ExitCode::SUCCESS;
+    }
     let me = match world.split(Some(rank as u32), 0) {
         Ok(Some(c)) => c,
         Ok(None) => {
