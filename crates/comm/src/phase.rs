@@ -23,6 +23,9 @@ pub const EXIT_PHASE_ERROR: i32 = 1;
 /// Exit status (the `MPI_Abort` error code) after a panic, as Rust uses for panics.
 pub const EXIT_PANIC: i32 = 101;
 
+/// The start of a [`PhaseError`]'s message when the check itself could not communicate.
+const COMM_FAILED: &str = "communication failed during the error check: ";
+
 /// A phase failed on at least one rank; every rank holds the same value.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 #[error("{message}")]
@@ -46,8 +49,14 @@ impl PhaseError {
     fn from_comm(comm: &dyn Communicator, e: &CommError) -> PhaseError {
         PhaseError {
             rank: comm.rank(),
-            message: format!("communication failed during the error check: {e}"),
+            message: format!("{COMM_FAILED}{e}"),
         }
+    }
+
+    /// Whether the check itself failed (a peer is gone): then the ranks did not all agree, and
+    /// no further collective may be attempted.
+    pub fn is_comm_failure(&self) -> bool {
+        self.message.starts_with(COMM_FAILED)
     }
 }
 

@@ -1,12 +1,12 @@
 //! The MPI world of a run and collective phases: a phase's error on any rank becomes one
-//! [`Collective`] error on every rank, which `main` prints once, on rank 0.
+//! [`Collective`] error on every rank, printed once, on rank 0, before any rank returns.
 
 use anyhow::Result;
 use comm::mpi_comm::MpiComm;
 use comm::phase::{agree, PhaseError};
 use comm::Communicator;
 
-/// An error every rank agreed on; `main` prints it on rank 0 only.
+/// An error every rank agreed on, already printed on rank 0 (`main` prints nothing more).
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct Collective(pub PhaseError);
@@ -33,11 +33,19 @@ pub fn threads_per_rank(local_ranks: usize) -> usize {
     (cores / local_ranks.max(1)).max(1)
 }
 
-/// End a phase: every rank's `local` result is checked collectively; on any failure every
-/// rank returns the same [`Collective`] error.
+/// End a phase: every rank's `local` result is checked collectively; on any failure rank 0
+/// prints the one `error:` line and every rank returns the same [`Collective`] error. The ranks
+/// wait for each other after the line is out: a rank that exited first would let mpirun kill
+/// rank 0 before it printed.
 pub fn phase<T, E: std::fmt::Display>(
     comm: &dyn Communicator,
     local: std::result::Result<T, E>,
 ) -> Result<T> {
-    agree(comm, local).map_err(|e| Collective(e).into())
+    agree(comm, local).map_err(|e| {
+        e.report(comm.rank());
+        if !e.is_comm_failure() {
+            let _ = comm.barrier();
+        }
+        Collective(e).into()
+    })
 }

@@ -8,14 +8,11 @@ fn main() {
     let code = match run(cli) {
         Ok(()) => 0,
         Err(e) => {
-            // A collective error was agreed by every rank: rank 0 prints it. Errors before MPI
-            // started are the same on every rank: the launcher's rank 0 prints them.
+            // A collective error was agreed by every rank and rank 0 has printed it. Errors
+            // before MPI started are the same on every rank: the launcher's rank 0 prints them.
             let rank = launch::env_rank();
-            if rank == 0 {
-                match e.downcast_ref::<job::Collective>() {
-                    Some(c) => eprintln!("error: {}", c.0.message),
-                    None => eprintln!("error: {e:#}"),
-                }
+            if rank == 0 && e.downcast_ref::<job::Collective>().is_none() {
+                eprintln!("error: {e:#}");
             }
             1
         }
