@@ -5,7 +5,7 @@
 //! multiply-adds, `min`/`max`/`clamp` with Rust's NaN rules, the table lookups as gathers of
 //! the same entries, the same exp polynomial — so the image is bit-for-bit the scalar one (a
 //! unit test checks it). Segments the scalar code splits into pieces (large scalar change and
-//! intermediate opacity, rare) are recomputed lane by lane with the scalar code.
+//! optical depth over 0.3) are recomputed lane by lane with the scalar code.
 
 /// Whether this CPU runs the SIMD body.
 #[inline]
@@ -26,7 +26,7 @@ pub fn available() -> bool {
 pub(super) mod avx2 {
     use super::super::frame::Proj;
     use super::super::raster::{Band, Row, SATURATED};
-    use super::super::table::{PreTable, EXP2_POLY};
+    use super::super::table::{PreTable, EXP2_POLY, SPLIT_ALPHA};
     use std::arch::x86_64::*;
 
     type V = __m256;
@@ -199,19 +199,12 @@ pub(super) mod avx2 {
             // SAFETY: AVX2 (the caller's contract).
             let (a, b) = unsafe { (cum_at(t, uf, linear), cum_at(t, ub, linear)) };
             out = piece(t, &a, &b, du, ell);
-            let need = _mm256_mul_ps(
-                _mm256_mul_ps(
-                    _mm256_mul_ps(_mm256_min_ps(cells, splat(1024.0)), out[3]),
-                    _mm256_sub_ps(splat(1.0), out[3]),
-                ),
-                splat(1.0 / 16.0),
-            );
+            // The scalar split test's first half (opacity over SPLIT_ALPHA); the scalar
+            // segment decides the rest for those lanes and gives these bits when it keeps one
+            // piece.
             let split = _mm256_and_ps(
                 linear,
-                _mm256_and_ps(
-                    _mm256_cmp_ps::<_CMP_NLE_UQ>(cells, splat(64.0)),
-                    _mm256_cmp_ps::<_CMP_NLE_UQ>(need, splat(1.0)),
-                ),
+                _mm256_cmp_ps::<_CMP_GT_OQ>(out[3], splat(SPLIT_ALPHA)),
             );
             let bits = _mm256_movemask_ps(split);
             if bits != 0 {
@@ -439,7 +432,7 @@ mod tests {
                 let want = t.segment(uf, ub, ell);
                 let cells = (ub - uf).abs() * (TABLE_SIZE - 1) as f32;
                 consts += (cells < 0.5) as u32;
-                splits += (cells > 64.0 && want.alpha > 0.05 && want.alpha < 0.95) as u32;
+                splits += (cells >= 0.5 && want.alpha > 0.3 && want.alpha < 0.95) as u32;
                 let w = [want.color[0], want.color[1], want.color[2], want.alpha];
                 for ch in 0..4 {
                     assert_eq!(

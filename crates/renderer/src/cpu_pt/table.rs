@@ -6,16 +6,33 @@
 //! of length ℓ along which u goes linearly from u_f to u_b has optical depth
 //! ℓ/unit · (T(u_b) − T(u_f))/(u_b − u_f), exactly (up to the table's resolution; T and K extend
 //! linearly outside 0..1, which is the clamped transfer function). Its colour uses the
-//! τ-weighted mean colour (K differences over T differences) times α; where the colour and the
-//! opacity change a lot inside one segment it is split into pieces, each integrated so, which
-//! converges to the reference integral C = ∫ c τ exp(−∫τ) dt.
+//! τ-weighted mean colour (K differences over T differences) times α; a segment of optical depth
+//! over 0.3 whose colour changes is integrated front to back in pieces of depth about 0.25 each
+//! integrated so (until the light left is negligible), which converges to the reference integral
+//! C = ∫ c τ exp(−∫τ) dt.
 
 /// Number of table entries the backend bakes (the transfer function is sampled at this many
 /// evenly spaced scalars).
 pub const TABLE_SIZE: usize = 2048;
 
-/// The most pieces one segment is split into.
-const MAX_PIECES: usize = 8;
+/// Segments of opacity above this, 1 − exp(−0.3) (optical depth 0.3), whose colour changes are
+/// split (the SIMD body compares the same): one piece's colour is off by about Δc·od²/12, under
+/// 1/255 for a full colour swing at depth 0.3.
+pub(super) const SPLIT_ALPHA: f32 = 0.259_181_8;
+
+/// The optical depth of one piece of a split segment.
+const PIECE_DEPTH: f32 = 0.25;
+
+/// The colour error (relative to the segment's opacity) that a thick segment may keep in one
+/// piece.
+const COLOR_TOL: f32 = 0.5 / 255.0;
+
+/// Transmission below which the rest of a split segment is one piece (its light is under
+/// this).
+const TRANS_STOP: f32 = 1e-4;
+
+/// The most steps of one split segment.
+const MAX_STEPS: usize = 96;
 
 /// Cumulative tables for one transfer function and one opacity unit distance.
 #[derive(Clone, Debug)]
@@ -141,6 +158,9 @@ impl PreTable {
 
     /// Colour and opacity of a segment of length `ell` along which the normalized scalar goes
     /// linearly from `uf` (front) to `ub` (back).
+    ///
+    /// A segment of opacity above [`SPLIT_ALPHA`] whose colour changes is integrated in
+    /// pieces of depth about [`PIECE_DEPTH`] (see [`Self::march`]); the rest in one piece.
     #[inline(always)]
     pub fn segment(&self, uf: f32, ub: f32, ell: f32) -> Segment {
         let du = ub - uf;
@@ -150,36 +170,79 @@ impl PreTable {
         }
         let a = self.cum_at(uf);
         let b = self.cum_at(ub);
-        let seg = self.piece(&a, &b, du, ell);
-        // Split where both the colour and the opacity vary enough inside the segment for the
-        // τ-weighted mean colour to be off: the error grows with α·(1 − α)·Δc.
-        // need ≤ cells/64, so short segments skip the test.
-        if cells <= 64.0 {
+        let (seg, od) = self.piece_od(&a, &b, du, ell);
+        // Optically thin: the τ-weighted mean colour is off by at most Δc·od²/12.
+        if seg.alpha <= SPLIT_ALPHA {
             return seg;
         }
-        let need = cells.min(1024.0) * seg.alpha * (1.0 - seg.alpha) * (1.0 / 16.0);
-        if need <= 1.0 {
-            return seg;
-        }
-        let m = (need.ceil() as usize).min(MAX_PIECES);
-        self.pieces(uf, du, ell, m, a)
+        self.split(uf, ub, ell, [a, b], seg, od)
     }
 
+    /// The thick segment `uf..ub` (one piece: `seg`, optical depth `od`, cumulative values
+    /// `ends` at both ends) integrated in pieces where its colour changes.
     #[inline(never)]
-    fn pieces(&self, uf: f32, du: f32, ell: f32, m: usize, first: [f32; 4]) -> Segment {
-        let inv = 1.0 / m as f32;
-        let (dl, ddu) = (ell * inv, du * inv);
-        let mut prev = first;
+    fn split(
+        &self,
+        uf: f32,
+        ub: f32,
+        ell: f32,
+        ends: [[f32; 4]; 2],
+        seg: Segment,
+        od: f32,
+    ) -> Segment {
+        // The one-piece colour is the τ-weighted mean c̄. With the colour at the ends within
+        // dev of c̄, one piece is off by about dev·min(od, 6)/6 relative to its opacity (dev·od²/6
+        // when thin, dev when opaque): kept where that is under COLOR_TOL.
+        let inv_a = 1.0 / seg.alpha;
+        let (cf, cb) = (self.base_at(uf), self.base_at(ub));
+        let dev = (0..3).fold(0.0f32, |m, ch| {
+            let mean = seg.color[ch] * inv_a;
+            m.max((cf[ch] - mean).abs()).max((cb[ch] - mean).abs())
+        });
+        if dev * od.min(6.0) <= 6.0 * COLOR_TOL {
+            return seg;
+        }
+        self.march(uf, ub, ell, ends, od)
+    }
+
+    /// Front-to-back integration of `uf..ub` in pieces of optical depth about
+    /// [`PIECE_DEPTH`]: each step's length is adapted to the depth of the last piece (a piece
+    /// over twice the target is redone shorter), and once the transmission is below
+    /// [`TRANS_STOP`] the rest is one piece. At most [`MAX_STEPS`] steps.
+    fn march(&self, uf: f32, ub: f32, ell: f32, ends: [[f32; 4]; 2], od: f32) -> Segment {
+        let [first, back] = ends;
+        let du = ub - uf;
+        let mut h = (PIECE_DEPTH / od).min(1.0);
+        let (mut f0, mut u0, mut prev) = (0.0f32, uf, first);
         let mut color = [0.0f32; 3];
         let mut trans = 1.0f32;
-        for i in 1..=m {
-            let next = self.cum_at(uf + ddu * i as f32);
-            let p = self.piece(&prev, &next, ddu, dl);
+        for step in 0..=MAX_STEPS {
+            // The rest in one piece: forced (no light left, or out of steps) or the step
+            // reaches the back.
+            let forced = trans < TRANS_STOP || step == MAX_STEPS;
+            let last = forced || f0 + h >= 1.0;
+            let (f1, u1, next) = if last {
+                (1.0, ub, back)
+            } else {
+                let u1 = uf + du * (f0 + h);
+                (f0 + h, u1, self.cum_at(u1))
+            };
+            let (p, d) = self.piece_od(&prev, &next, u1 - u0, ell * (f1 - f0));
+            if !forced && d > 2.0 * PIECE_DEPTH {
+                h = h.min(1.0 - f0) * (PIECE_DEPTH / d).max(1.0 / 16.0);
+                continue;
+            }
             for (c, pc) in color.iter_mut().zip(p.color) {
                 *c += trans * pc;
             }
             trans *= 1.0 - p.alpha;
-            prev = next;
+            if last {
+                break;
+            }
+            if d < 0.5 * PIECE_DEPTH {
+                h *= (PIECE_DEPTH / d).min(4.0);
+            }
+            (f0, u0, prev) = (f1, u1, next);
         }
         Segment {
             color,
@@ -187,26 +250,29 @@ impl PreTable {
         }
     }
 
-    /// One piece from cumulative values `a` (front) and `b` (back), scalar change `du`.
+    /// One piece from cumulative values `a` (front) and `b` (back), scalar change `du`, and its
+    /// optical depth (0 for an empty piece).
     #[inline(always)]
-    fn piece(&self, a: &[f32; 4], b: &[f32; 4], du: f32, ell: f32) -> Segment {
+    fn piece_od(&self, a: &[f32; 4], b: &[f32; 4], du: f32, ell: f32) -> (Segment, f32) {
         let dt = b[0] - a[0];
         // One division for both dt/du and 1/dt.
         let r = 1.0 / (du * dt);
         if !r.is_finite() {
-            return Segment {
+            let empty = Segment {
                 color: [0.0; 3],
                 alpha: 0.0,
             };
+            return (empty, 0.0);
         }
-        let od = dt * dt * r * ell * self.inv_unit;
-        let alpha = 1.0 - fast_exp_neg(od.max(0.0));
+        let od = (dt * dt * r * ell * self.inv_unit).max(0.0);
+        let alpha = 1.0 - fast_exp_neg(od);
         let inv = du * r * alpha;
         let c = |ch: usize| ((b[ch] - a[ch]) * inv).clamp(0.0, alpha);
-        Segment {
+        let seg = Segment {
             color: [c(1), c(2), c(3)],
             alpha,
-        }
+        };
+        (seg, od)
     }
 
     /// A piece with (nearly) constant scalar u.
@@ -275,6 +341,7 @@ pub fn ceil_i(x: f32) -> i32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::transfer::{PiecewiseFunction, TransferFunction};
 
     #[test]
     fn fast_exp_matches_std() {
@@ -340,5 +407,105 @@ mod tests {
         assert!(!t.any_visible(0.81, 2.0));
         assert!(PreTable::new(&baked[..1], 1.0).is_none());
         assert!(PreTable::new(&baked, 0.0).is_none());
+    }
+
+    /// The DESIGN.md optical model integrated directly from the transfer function in `steps`
+    /// midpoint steps: (premultiplied colour, α).
+    fn reference(tf: &TransferFunction, unit: f64, uf: f64, ub: f64, ell: f64) -> [f64; 4] {
+        let steps = 100_000;
+        let dl = ell / steps as f64;
+        let (mut c, mut trans) = ([0.0f64; 3], 1.0f64);
+        for i in 0..steps {
+            let u = uf + (ub - uf) * (i as f64 + 0.5) / steps as f64;
+            let a = 1.0 - (-tf.opacity_at(u.clamp(0.0, 1.0)) / unit * dl).exp();
+            let col = tf.color_at(u.clamp(0.0, 1.0));
+            for ch in 0..3 {
+                c[ch] += trans * a * col[ch];
+            }
+            trans *= 1.0 - a;
+        }
+        [c[0], c[1], c[2], 1.0 - trans]
+    }
+
+    fn black_body_opaque() -> TransferFunction {
+        let mut tf = TransferFunction::preset("Black-Body Radiation").unwrap();
+        tf.opacity = PiecewiseFunction::from_points(&[(0.0, 0.0), (0.2, 1.0), (1.0, 1.0)]);
+        tf.rescale(0.0, 1.0);
+        tf
+    }
+
+    /// Worst channel error (of 255) of `segment` against [`reference`] over `cases`.
+    fn worst(tf: &TransferFunction, unit: f32, cases: &[(f32, f32, f32)]) -> f64 {
+        let t = PreTable::new(&tf.bake(TABLE_SIZE), unit).unwrap();
+        let mut worst = 0.0f64;
+        for &(uf, ub, ell) in cases {
+            let s = t.segment(uf, ub, ell);
+            let want = reference(tf, unit as f64, uf as f64, ub as f64, ell as f64);
+            let got = [s.color[0], s.color[1], s.color[2], s.alpha];
+            for ch in 0..4 {
+                let e = (got[ch] as f64 - want[ch]).abs() * 255.0;
+                assert!(
+                    e <= 1.0,
+                    "{uf}→{ub} ℓ {ell} channel {ch}: {got:?} vs {want:?}"
+                );
+                worst = worst.max(e);
+            }
+        }
+        worst
+    }
+
+    /// Thick, near-opaque segments (the accuracy bench's opaque look, unit distance 0.05,
+    /// length 1) and thinner ones: within 1/255 of the directly integrated model, where one
+    /// τ-weighted piece was off by 7.8, 39 and 68/255 on the first three.
+    #[test]
+    fn thick_segments_match_fine_integration() {
+        let tf = black_body_opaque();
+        let cases = [
+            (0.25, 0.28, 1.0),
+            (0.3, 0.6, 1.0),
+            (0.6, 0.3, 1.0),
+            (0.0, 1.0, 1.0),
+            (0.95, 0.05, 1.0),
+            (0.1, 0.2, 1.0),
+            (0.18, 0.4, 0.02),
+            (0.3, 0.9, 0.05),
+            (0.7, 0.2, 0.2),
+            (-0.2, 0.5, 0.5),
+            (0.4, 0.401, 3.0),
+        ];
+        let w = worst(&tf, 0.05, &cases);
+        eprintln!("worst {w:.3}/255");
+        assert!(w > 0.0, "{w}");
+        // A tenth of the unit distance (the bench's dense case): depths up to 200.
+        worst(&tf, 0.005, &cases);
+    }
+
+    /// A sharp opacity peak with a changing colour (Cool to Warm), thin and thick segments.
+    #[test]
+    fn peaked_segments_match_fine_integration() {
+        let mut tf = TransferFunction::preset("Cool to Warm").unwrap();
+        tf.opacity = PiecewiseFunction::from_points(&[
+            (0.0, 0.0),
+            (0.3, 0.0),
+            (0.33, 1.0),
+            (0.36, 0.0),
+            (0.8, 0.1),
+            (1.0, 0.9),
+        ]);
+        tf.rescale(0.0, 1.0);
+        let cases = [
+            (0.2, 0.5, 0.1),
+            (0.2, 0.5, 1.0),
+            (0.34, 0.31, 0.5),
+            (0.0, 1.0, 0.3),
+            (1.0, 0.5, 1.0),
+            (0.85, 0.95, 0.05),
+        ];
+        worst(&tf, 0.05, &cases);
+    }
+
+    #[test]
+    fn split_alpha_is_depth_point_three() {
+        assert!((SPLIT_ALPHA as f64 - (1.0 - (-0.3f64).exp())).abs() < 1e-7);
     }
 }
