@@ -269,7 +269,7 @@ fn build_release() -> Result<()> {
 
 /// Run the whole suite (or its quick variant), write the results and regenerate BENCHMARKS.md.
 /// `--quick` fails when any case failed; the full suite records failures and goes on.
-/// A non-empty `only` runs just those section kinds and writes bench/tmp/only.json instead;
+/// A non-empty `only` runs just those section kinds and writes bench/tmp/only-KINDS.json instead;
 /// `merge` then puts them into bench/results/full.json in place of the old ones.
 pub fn run_suite(root: &Path, quick: bool, only: &[String], merge: bool) -> Result<()> {
     for k in only {
@@ -292,13 +292,14 @@ pub fn run_suite(root: &Path, quick: bool, only: &[String], merge: bool) -> Resu
     let mut cases = vec![memcpy.clone()];
     cases.extend(crate::bench_cases::all(root, quick, memcpy.median, only)?);
     let partial = !only.is_empty();
+    // Partial runs are named by their sections, so two of them at once do not clobber.
     let suite = match (partial, quick) {
-        (true, _) => "only",
-        (false, true) => "quick",
-        (false, false) => "full",
+        (true, _) => format!("only-{}", only.join("-")),
+        (false, true) => "quick".to_string(),
+        (false, false) => "full".to_string(),
     };
     let plots = if partial {
-        root.join("bench/tmp/only-plots")
+        root.join(format!("bench/tmp/{suite}-plots"))
     } else if quick {
         root.join("bench/tmp/quick-plots")
     } else {
@@ -307,7 +308,7 @@ pub fn run_suite(root: &Path, quick: bool, only: &[String], merge: bool) -> Resu
     let plotted = crate::plots::draw_all(root, &cases, &plots);
     let result = SuiteResult {
         schema: SCHEMA.into(),
-        suite: suite.into(),
+        suite: suite.clone(),
         quick,
         machine: machine(),
         started_unix,

@@ -40,7 +40,7 @@ enum Task {
         #[arg(long)]
         quick: bool,
         /// Run only these sections (comma-separated kinds: table1, partition_time, render,
-        /// composite, read, accuracy, display); results go to bench/tmp/only.json and
+        /// composite, read, accuracy, display); results go to bench/tmp/only-KINDS.json and
         /// bench/results is left alone.
         #[arg(long, value_delimiter = ',')]
         only: Vec<String>,
