@@ -15,7 +15,7 @@
 use crate::cli::{InteractiveArgs, RenderArgs};
 use crate::job::phase;
 use crate::panel_link::{JobView, PanelLink, Sync};
-use crate::render::Session;
+use crate::render::{Detail, Session};
 use anyhow::{bail, Result};
 use comm::{Communicator, ReduceOp};
 use display::{Action, Controller, InputEvent, Script, ScriptPlayer, Window, WindowPlacement};
@@ -42,12 +42,47 @@ pub fn run_display(
 struct FrameState {
     camera: Camera,
     lod: bool,
+    /// The resolution scale of a reduced frame.
+    scale: f64,
     status: bool,
     preset: u8,
     quit: bool,
 }
 
-const STATE_F64S: usize = 16;
+const STATE_F64S: usize = 17;
+
+/// The frame-time budget while the user interacts (10 frames/s).
+pub const INTERACTIVE_BUDGET_S: f64 = 0.1;
+
+/// The resolution scale of reduced frames, picked from the measured frame time: halved (down
+/// to ⅛) after a frame over the budget, doubled (up to ½) after one under 30 % of it (twice
+/// the resolution costs up to four times as much).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LodScale {
+    pub scale: f64,
+}
+
+impl Default for LodScale {
+    fn default() -> Self {
+        LodScale {
+            scale: LodScale::MAX,
+        }
+    }
+}
+
+impl LodScale {
+    pub const MAX: f64 = 0.5;
+    pub const MIN: f64 = 0.125;
+
+    /// Takes the time of a reduced frame drawn at the current scale.
+    pub fn adapt(&mut self, frame_s: f64) {
+        if frame_s > INTERACTIVE_BUDGET_S {
+            self.scale = (self.scale * 0.5).max(Self::MIN);
+        } else if frame_s < 0.3 * INTERACTIVE_BUDGET_S {
+            self.scale = (self.scale * 2.0).min(Self::MAX);
+        }
+    }
+}
 
 impl FrameState {
     fn encode(&self) -> Vec<u8> {
@@ -66,6 +101,7 @@ impl FrameState {
             f64::from(u8::from(c.parallel)),
             c.parallel_scale,
             f64::from(u8::from(self.lod)),
+            self.scale,
             f64::from(u8::from(self.status)),
             f64::from(self.preset),
             f64::from(u8::from(self.quit)),
@@ -97,9 +133,10 @@ impl FrameState {
         Ok(FrameState {
             camera,
             lod: v[12] != 0.0,
-            status: v[13] != 0.0,
-            preset: v[14].clamp(0.0, 10.0) as u8,
-            quit: v[15] != 0.0,
+            scale: v[13].clamp(LodScale::MIN, 1.0),
+            status: v[14] != 0.0,
+            preset: v[15].clamp(0.0, 10.0) as u8,
+            quit: v[16] != 0.0,
         })
     }
 }
@@ -182,6 +219,7 @@ pub fn run_on(
     let rank = comm.rank();
     let panel_on = i.panel || i.panel_addr.is_some();
     let mut session = Session::prepare(comm, mesh, a, None)?;
+    session.prepare_lod(crate::lod::INTERACTIVE_TETS)?;
     let wall = session.wall().clone();
     let controller_rank = wall.controller().display_rank;
     let is_controller = rank == controller_rank;
@@ -208,7 +246,9 @@ pub fn run_on(
     let mut status_at = 0.0f64;
     let mut meter = display::FrameMeter::default();
     let (mut chosen_preset, mut applied_preset) = (0u8, 0u8);
+    let mut lod_scale = LodScale::default();
     loop {
+        let frame_t = Instant::now();
         let t = start.elapsed().as_secs_f64();
         // Input: the controller applies its window's events and the script's.
         let mut stop_here = false;
@@ -245,6 +285,7 @@ pub fn run_on(
             camera: ctl.camera,
             // Reduced resolution while the user interacts, when LOD is on.
             lod: ctl.lod && ctl.use_lod(t),
+            scale: lod_scale.scale,
             status: ctl.status,
             // 0: the preset of the options; p + 1: built-in preset p.
             preset: chosen_preset,
@@ -279,8 +320,14 @@ pub fn run_on(
                 tf_changed = true;
             }
         }
-        session.set_lod(state.lod);
-        let (outs, times) = session.frame(&state.camera)?;
+        // Screenshots are of full-quality frames.
+        let reduced = state.lod && !sync_.screenshot;
+        let detail = if reduced {
+            Detail::Reduced { scale: state.scale }
+        } else {
+            Detail::Full
+        };
+        let (outs, times) = session.frame_at(&state.camera, detail)?;
         let shown = match (window.as_mut(), tile) {
             (Some(w), Some(id)) => match outs.iter().find(|o| o.id == id) {
                 Some(o) => {
@@ -298,6 +345,10 @@ pub fn run_on(
         phase(comm, presented)?;
 
         frame += 1;
+        if reduced && is_controller {
+            // After the swap lock: the slowest rank's frame.
+            lod_scale.adapt(frame_t.elapsed().as_secs_f64());
+        }
         let dt = last_frame.elapsed().as_secs_f64();
         last_frame = Instant::now();
         meter.record(start.elapsed().as_secs_f64());
@@ -310,7 +361,7 @@ pub fn run_on(
             l.after_frame(shot, tf_changed.then(|| session.transfer_function()));
             l.status(panel::Status {
                 frame,
-                lod: if state.lod { "reduced" } else { "full" }.into(),
+                lod: if reduced { "reduced" } else { "full" }.into(),
                 lod_enabled: ctl.lod,
                 frame_ms: dt * 1e3,
                 fps: meter.fps(),
@@ -320,8 +371,13 @@ pub fn run_on(
             });
         }
         if is_controller {
-            let tets_s = session.tets_partitioned as f64 / times.render_s.max(1e-9);
-            let line = display::status_line(frame, dt, meter.fps(), tets_s, state.lod);
+            let tets = if reduced {
+                session.lod_tets
+            } else {
+                session.tets_partitioned
+            };
+            let tets_s = tets as f64 / times.render_s.max(1e-9);
+            let line = display::status_line(frame, dt, meter.fps(), tets_s, reduced);
             if state.status && t - status_at >= 1.0 {
                 status_at = t;
                 eprintln!("{line}"); // the display benchmark reads these lines
@@ -350,11 +406,30 @@ mod tests {
                 parallel_scale: 4.5,
             },
             lod: false,
+            scale: 0.25,
             status: true,
             preset: 7,
             quit: true,
         };
         assert_eq!(FrameState::decode(&s.encode()).unwrap(), s);
         assert!(FrameState::decode(&[0u8; 10]).is_err());
+    }
+
+    #[test]
+    fn the_reduced_scale_follows_the_frame_time() {
+        let mut s = LodScale::default();
+        assert_eq!(s.scale, 0.5);
+        s.adapt(0.2);
+        assert_eq!(s.scale, 0.25);
+        s.adapt(0.2);
+        s.adapt(0.2);
+        assert_eq!(s.scale, 0.125, "never below 1/8");
+        s.adapt(0.05); // within the budget, not fast enough to double
+        assert_eq!(s.scale, 0.125);
+        s.adapt(0.02);
+        assert_eq!(s.scale, 0.25);
+        s.adapt(0.01);
+        s.adapt(0.01);
+        assert_eq!(s.scale, 0.5, "never above 1/2");
     }
 }

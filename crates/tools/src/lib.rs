@@ -7,6 +7,7 @@ pub mod demo;
 pub mod display_cmd;
 pub mod job;
 pub mod launch;
+pub mod lod;
 pub mod meshcmd;
 pub mod output;
 pub mod panel_link;

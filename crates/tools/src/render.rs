@@ -180,6 +180,11 @@ pub struct Session<'c> {
     tiles: Vec<TileSpec>,
     background: [f32; 4],
     radix_k: Option<usize>,
+    /// The coarse stand-in for interaction (see [`crate::lod`]), once [`Session::prepare_lod`]
+    /// built it and only where it has fewer tets than the piece.
+    coarse: Option<renderer::Piece>,
+    /// Tets drawn in a reduced frame, over all ranks (0 before [`Session::prepare_lod`]).
+    pub lod_tets: u64,
     /// Tets read, over all ranks.
     pub tets_in: u64,
     /// Tets after partitioning and clipping, over all ranks.
@@ -187,6 +192,36 @@ pub struct Session<'c> {
     pub partition_s: f64,
     /// The scalar's range over all ranks (before `--range`).
     pub data_range: (f64, f64),
+}
+
+/// How much detail a frame has.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Detail {
+    /// The whole piece at the wall's resolution.
+    Full,
+    /// While the user interacts: the coarse stand-in, at `scale` (0 < scale ≤ 1) of the wall's
+    /// resolution.
+    Reduced { scale: f64 },
+}
+
+/// The bit flipped in [`renderer::Scene::generation`] while the stand-in is swapped in.
+const COARSE_GENERATION: u64 = 1 << 63;
+
+/// `tiles` with every rectangle scaled by `scale` about the wall's origin, rounding the edges
+/// so that neighbours stay neighbours (at least one pixel each way).
+fn scaled_tiles(tiles: &[TileSpec], scale: f64) -> Vec<TileSpec> {
+    let sc = |v: i64| (v as f64 * scale).round() as i64;
+    tiles
+        .iter()
+        .map(|t| {
+            let r = t.rect;
+            let (x, y) = (sc(r.x), sc(r.y));
+            TileSpec {
+                rect: Rect::new(x, y, (sc(r.x + r.w) - x).max(1), (sc(r.y + r.h) - y).max(1)),
+                ..t.clone()
+            }
+        })
+        .collect()
 }
 
 /// What one frame took on this rank.
@@ -372,6 +407,8 @@ impl<'c> Session<'c> {
                 1.0,
             ],
             radix_k: a.radix_k,
+            coarse: None,
+            lod_tets: 0,
             tets_in,
             tets_partitioned,
             partition_s,
@@ -457,34 +494,78 @@ impl<'c> Session<'c> {
         gather_wall(self.comm, root, &self.wall, outs, None)
     }
 
-    /// Level of detail while the user interacts: half resolution, upscaled. Returns whether the
-    /// backend supports it.
-    pub fn set_lod(&mut self, on: bool) -> bool {
-        self.backend
-            .set_resolution_scale(if on { 0.5 } else { 1.0 })
+    /// Builds this rank's coarse stand-in for reduced frames ([`crate::lod::coarse_piece`] of
+    /// the piece inside its kd-tree box, about `target_tets` tets); kept only where it is
+    /// smaller than the piece. Collective (it sums [`Session::lod_tets`]).
+    pub fn prepare_lod(&mut self, target_tets: usize) -> Result<()> {
+        let piece = &self.scene.piece;
+        let kd_box = self
+            .tree
+            .boxes()
+            .get(self.comm.rank())
+            .copied()
+            .unwrap_or(self.bounds);
+        let coarse = crate::lod::coarse_piece(piece, kd_box, target_tets);
+        self.coarse = (coarse.tets.len() < piece.tets.len()).then_some(coarse);
+        let mine = self.coarse.as_ref().unwrap_or(&self.scene.piece).tets.len();
+        let mut n = [mine as u64];
+        self.comm.allreduce_u64(&mut n, comm::ReduceOp::Sum)?;
+        self.lod_tets = n[0];
+        Ok(())
     }
 
-    /// Render and composite one frame seen through `cam`: the display ranks get their tile.
-    /// Collective.
+    /// Render and composite one frame seen through `cam` at full quality: the display ranks
+    /// get their tile. Collective.
     pub fn frame(
         &mut self,
         cam: &geom::camera::Camera,
     ) -> Result<(Vec<compositor::TileOutput>, FrameTimes)> {
-        let comm = self.comm;
-        let rects: Vec<Rect> = self.tiles.iter().map(|t| t.rect).collect();
+        self.frame_at(cam, Detail::Full)
+    }
+
+    /// [`Session::frame`] at `detail`: a reduced frame draws the coarse stand-in (when
+    /// prepared) into tiles and a wall scaled by `scale`, so that the display ranks get small
+    /// tiles to upscale. Every rank must pass the same `detail`. Collective.
+    pub fn frame_at(
+        &mut self,
+        cam: &geom::camera::Camera,
+        detail: Detail,
+    ) -> Result<(Vec<compositor::TileOutput>, FrameTimes)> {
+        let scale = match detail {
+            Detail::Full => 1.0,
+            Detail::Reduced { scale } if scale > 0.0 && scale <= 1.0 => scale,
+            Detail::Reduced { scale } => bail!("a reduced frame needs 0 < scale <= 1, got {scale}"),
+        };
+        let tiles = scaled_tiles(&self.tiles, scale);
+        let sc = |v: i64| ((v as f64 * scale).round() as i64).max(1) as u32;
+        let rects: Vec<Rect> = tiles.iter().map(|t| t.rect).collect();
         let mut view = renderer::FrameView::new(
             *cam,
-            self.wall.viewport.w as u32,
-            self.wall.viewport.h as u32,
+            sc(self.wall.viewport.w),
+            sc(self.wall.viewport.h),
             rects,
         );
         view.near_far = Some(cam.clipping_range(&self.bounds));
         let rt = Instant::now();
         let over = self.plan.over;
-        let tiles = &self.tiles;
-        let rendered = self
-            .backend
-            .render(&self.scene, &view)
+        // A reduced frame swaps the stand-in in (and back), under its own generation so that
+        // caches keyed on it stay apart; tables keyed on the transfer function stay.
+        let coarse = match (detail, self.coarse.as_mut()) {
+            (Detail::Reduced { .. }, Some(c)) => Some(c),
+            _ => None,
+        };
+        let swapped = coarse.is_some();
+        if let Some(c) = coarse {
+            std::mem::swap(&mut self.scene.piece, c);
+            self.scene.generation ^= COARSE_GENERATION;
+        }
+        let result = self.backend.render(&self.scene, &view);
+        if let (true, Some(c)) = (swapped, self.coarse.as_mut()) {
+            std::mem::swap(&mut self.scene.piece, c);
+            self.scene.generation ^= COARSE_GENERATION;
+        }
+        let tiles = &tiles;
+        let rendered = result
             .map_err(anyhow::Error::from)
             .and_then(|(imgs, timings)| {
                 let mine = imgs
@@ -494,6 +575,7 @@ impl<'c> Session<'c> {
                     .collect::<Result<Vec<_>>>()?;
                 Ok((mine, timings))
             });
+        let comm = self.comm;
         let (mine, stages) = phase(comm, rendered)?;
         let render_s = rt.elapsed().as_secs_f64();
         let order = if cam.parallel {
@@ -516,7 +598,7 @@ impl<'c> Session<'c> {
             interlace: true,
         };
         let ct = Instant::now();
-        let (outs, cstats) = phase(comm, compositor::composite(comm, &self.tiles, mine, &opts))?;
+        let (outs, cstats) = phase(comm, compositor::composite(comm, tiles, mine, &opts))?;
         Ok((
             outs,
             FrameTimes {
@@ -709,4 +791,71 @@ fn gather_wall(
         stitched = Some((v.w as u32, v.h as u32, img));
     }
     result.map(|()| stitched)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    type Pixels = Vec<[f32; 4]>;
+
+    /// Rank 0's tile (the only tile) of one frame at full, reduced (scale 1 and ½) and again
+    /// full quality, and the session's tet counts, on `ranks` thread ranks.
+    fn frames(ranks: usize) -> (Pixels, Pixels, Pixels, (i64, i64), (u64, u64)) {
+        let argv = ["tessera", "render", "synthetic:32", "--size", "96x64"];
+        let crate::cli::Cmd::Render { mesh, render } =
+            crate::cli::Cli::try_parse_from(argv).expect("args").command
+        else {
+            panic!("render arguments")
+        };
+        let run = comm::threads::run_ok(ranks, |c| {
+            let mut s = Session::prepare(c, &mesh, &render, None).expect("prepare");
+            s.prepare_lod(crate::lod::INTERACTIVE_TETS).expect("lod");
+            let cam = s.base_camera();
+            let px = |o: Vec<compositor::TileOutput>| -> Option<(Pixels, Rect)> {
+                o.first().map(|t| (t.image.to_rgba_f32(), t.image.rect))
+            };
+            let full = px(s.frame(&cam).expect("full").0);
+            let reduced = px(s
+                .frame_at(&cam, Detail::Reduced { scale: 1.0 })
+                .expect("lod")
+                .0);
+            let half = px(s
+                .frame_at(&cam, Detail::Reduced { scale: 0.5 })
+                .expect("½")
+                .0);
+            assert!(s.frame_at(&cam, Detail::Reduced { scale: 0.0 }).is_err());
+            let again = px(s.frame(&cam).expect("full again").0);
+            (full, reduced, half, again, (s.tets_partitioned, s.lod_tets))
+        });
+        let (full, reduced, half, again, tets) = run.into_iter().next().expect("rank 0");
+        let (full, reduced, half, again) = (
+            full.expect("tile"),
+            reduced.expect("tile"),
+            half.expect("tile"),
+            again.expect("tile"),
+        );
+        assert_eq!(full.1, reduced.1);
+        (full.0, reduced.0, again.0, (half.1.w, half.1.h), tets)
+    }
+
+    #[test]
+    fn reduced_frames_draw_the_stand_in_small_and_full_frames_stay_the_same() {
+        let (full, reduced, again, half, (tets, lod_tets)) = frames(2);
+        assert_eq!(full, again, "a reduced frame left the full scene changed");
+        assert_eq!(half, (48, 32));
+        assert!(lod_tets > 0 && lod_tets < tets / 2, "{lod_tets} of {tets}");
+        // The stand-in looks like the piece: close on average (0.0019 when written), though not
+        // the same picture.
+        let diff: Vec<f32> = full
+            .iter()
+            .zip(&reduced)
+            .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
+            .collect();
+        let mean = diff.iter().sum::<f32>() / diff.len() as f32;
+        let max = diff.iter().copied().fold(0.0, f32::max);
+        assert!(mean < 0.01, "mean channel difference {mean}");
+        assert!(max > 0.0, "the stand-in was not drawn");
+    }
 }

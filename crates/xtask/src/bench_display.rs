@@ -5,7 +5,10 @@
 //! The figures come from the controller's status line (key `h`), which `tessera display` prints
 //! to stderr about once a second as `frame N … lod on (interacting)|full`: each pair of
 //! consecutive lines in the same state gives one sample, frames between them over the time
-//! between their arrivals.
+//! between their arrivals. The frame times the lines name give the time to full quality after
+//! the last input (the controller's 0.5 s hold, then the reduced frame in flight, then one full
+//! frame), and the job's CPU seconds (all ranks, from `/proc/self/stat`'s children times) go
+//! with the figures: the machine is shared, so wall-clock rates alone mislead.
 
 use crate::bench::{bin_dir, stderr_gist, Case};
 use crate::bench_cases::attempt;
@@ -18,25 +21,61 @@ use std::time::Instant;
 /// Tile size and grid of the wall.
 const TILE: (u32, u32) = (640, 360);
 
-/// One status line: when it arrived (seconds since the start), its frame number and whether
-/// the frame was drawn with level of detail.
+/// How long the controller keeps reduced detail after the last input (display's
+/// `INTERACTION_HOLD_S`).
+const HOLD_S: f64 = 0.5;
+
+/// One status line: when it arrived (seconds since the start), its frame number, that frame's
+/// time and whether the frame was drawn with level of detail.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Status {
     t: f64,
     frame: u64,
+    frame_ms: f64,
     lod: bool,
 }
 
-/// Parses `frame N  …  lod on (interacting)` / `… lod full` (None for any other line).
+/// Parses `frame N  T ms  …  lod on (interacting)` / `… lod full` (None for any other line).
 fn parse_status(line: &str, t: f64) -> Option<Status> {
     let rest = line.trim().strip_prefix("frame ")?;
-    let frame = rest.split_whitespace().next()?.parse().ok()?;
+    let mut words = rest.split_whitespace();
+    let frame = words.next()?.parse().ok()?;
+    let frame_ms = words.next()?.parse().ok()?;
     let lod = match line.rsplit_once(" lod ")?.1.trim() {
         "full" => false,
         s if s.starts_with("on") => true,
         _ => return None,
     };
-    Some(Status { t, frame, lod })
+    Some(Status {
+        t,
+        frame,
+        frame_ms,
+        lod,
+    })
+}
+
+/// The frame times (ms) of the lines in state `lod`.
+fn frame_ms(lines: &[Status], lod: bool) -> Vec<f64> {
+    lines
+        .iter()
+        .filter(|s| s.lod == lod)
+        .map(|s| s.frame_ms)
+        .collect()
+}
+
+fn median(v: &[f64]) -> f64 {
+    crate::bench::Case::from_runs("", "", v.to_vec()).median
+}
+
+/// CPU seconds (user + system) of this process's waited-for children, from `/proc/self/stat`
+/// (fields 16 and 17, in clock ticks of 1/100 s); `None` where it cannot be read.
+fn children_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The command name may hold spaces: the fields start after its closing parenthesis.
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    // Field 3 (state) is fields[0], so field n is fields[n - 3].
+    let tick = |n: usize| fields.get(n - 3)?.parse::<f64>().ok();
+    Some((tick(16)? + tick(17)?) / 100.0)
 }
 
 /// Frames/s samples from consecutive status lines that are both `lod`; the first pair of each
@@ -89,8 +128,14 @@ fn script_text(drag_s: f64, still_s: f64) -> String {
     s
 }
 
-/// Runs the display job and collects its status lines with their arrival times.
-fn run_display(root: &Path, mesh: &str, drag_s: f64, still_s: f64) -> Result<Vec<Status>> {
+/// Runs the display job and collects its status lines with their arrival times, and the job's
+/// CPU seconds.
+fn run_display(
+    root: &Path,
+    mesh: &str,
+    drag_s: f64,
+    still_s: f64,
+) -> Result<(Vec<Status>, Option<f64>)> {
     let tmp = root.join("bench/tmp");
     let wall = tmp.join("display-wall.toml");
     let script = tmp.join("display-script.txt");
@@ -115,6 +160,7 @@ fn run_display(root: &Path, mesh: &str, drag_s: f64, still_s: f64) -> Result<Vec
         .arg(&script)
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
+    let cpu0 = children_cpu_s();
     let t0 = Instant::now();
     let mut child = cmd
         .spawn()
@@ -131,13 +177,14 @@ fn run_display(root: &Path, mesh: &str, drag_s: f64, still_s: f64) -> Result<Vec
         }
     }
     let status = child.wait()?;
+    let cpu = children_cpu_s().zip(cpu0).map(|(b, a)| b - a);
     if !status.success() {
         bail!(
             "tessera display on 4 ranks under xvfb-run failed ({status}): {}",
             stderr_gist(other.join("\n").as_bytes())
         );
     }
-    Ok(lines)
+    Ok((lines, cpu))
 }
 
 /// Frames/s of `tessera display` on synthetic:40 (quick: synthetic:16), interacting and still.
@@ -149,18 +196,26 @@ pub fn display(root: &Path, quick: bool, out: &mut Vec<Case>) {
     };
     let name = format!("display {mesh} 2x2 wall of 640x360 P=4");
     attempt(out, "display", &name, || {
-        let lines = run_display(root, mesh, drag_s, still_s)?;
+        let (lines, cpu_s) = run_display(root, mesh, drag_s, still_s)?;
         let moving = fps_samples(&lines, true);
         let still = fps_samples(&lines, false);
         if moving.is_empty() {
             bail!("no status lines while interacting ({} lines)", lines.len());
         }
+        let frames = lines.last().map_or(0, |s| s.frame);
         let param = |c: Case| {
-            c.param("data", mesh)
+            let c = c
+                .param("data", mesh)
                 .param("ranks", 4)
                 .param("tile_w", TILE.0)
                 .param("tile_h", TILE.1)
+                .param("frames", frames);
+            match cpu_s {
+                Some(s) => c.param("job_cpu_s", s),
+                None => c,
+            }
         };
+        let (moving_ms, still_ms) = (frame_ms(&lines, true), frame_ms(&lines, false));
         let mut cases = vec![param(Case::from_runs(
             format!("{name}, dragging (LOD)"),
             "frames/s",
@@ -172,6 +227,25 @@ pub fn display(root: &Path, quick: bool, out: &mut Vec<Case>) {
                 format!("{name}, still (full quality)"),
                 "frames/s",
                 still,
+            )));
+        }
+        cases.push(param(Case::from_runs(
+            format!("{name}, frame time dragging (LOD)"),
+            "ms",
+            moving_ms.clone(),
+        )));
+        if !still_ms.is_empty() {
+            cases.push(param(Case::from_runs(
+                format!("{name}, frame time still (full quality)"),
+                "ms",
+                still_ms.clone(),
+            )));
+            // The hold, the reduced frame under way when it ends, then one full frame.
+            let to_full = HOLD_S + (median(&moving_ms) + median(&still_ms)) / 1e3;
+            cases.push(param(Case::from_runs(
+                format!("{name}, full quality after the last input (hold + frames)"),
+                "s",
+                vec![to_full],
             )));
         }
         Ok(cases)
@@ -195,6 +269,7 @@ mod tests {
             Some(Status {
                 t: 1.5,
                 frame: 12,
+                frame_ms: 85.0,
                 lod: true
             })
         );
@@ -216,6 +291,21 @@ mod tests {
         // The first pair of each run is dropped: 22→34, 34→46 while moving; 53→56 still.
         assert_eq!(fps_samples(&lines, true), vec![12.0, 12.0]);
         assert_eq!(fps_samples(&lines, false), vec![3.0]);
+        assert_eq!(frame_ms(&lines, false), vec![85.0; 3]);
+        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+    }
+
+    #[test]
+    fn this_process_has_a_children_cpu_time() {
+        let before = children_cpu_s().expect("/proc/self/stat");
+        // A child that spins a little, waited for.
+        let ok = std::process::Command::new("sh")
+            .args(["-c", "i=0; while [ $i -lt 200000 ]; do i=$((i+1)); done"])
+            .status()
+            .map(|s| s.success());
+        assert_eq!(ok.ok(), Some(true));
+        let after = children_cpu_s().expect("/proc/self/stat");
+        assert!(after > before, "{before} -> {after}");
     }
 
     #[test]
