@@ -226,6 +226,13 @@ impl Context {
     }
 
     pub fn shader(&self, code: &[u8]) -> Result<vk::ShaderModule, RenderError> {
+        if code.is_empty() {
+            return Err(RenderError::Vulkan(
+                "this build has no compiled shaders: install the Debian package `glslc` \
+                 (cargo xtask setup) and rebuild"
+                    .into(),
+            ));
+        }
         let words = ash::util::read_spv(&mut std::io::Cursor::new(code))
             .map_err(|e| RenderError::Vulkan(format!("bad SPIR-V: {e}")))?;
         let ci = vk::ShaderModuleCreateInfo::default().code(&words);
