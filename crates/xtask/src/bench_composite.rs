@@ -110,7 +110,7 @@ pub fn composite(root: &Path, quick: bool, out: &mut Vec<Case>) {
     let (ranks, sizes, shares, frames): (&[usize], &[(usize, usize)], &str, usize) = if quick {
         (&[2], &[(64, 64)], "0.5,1", 3)
     } else {
-        (&[2, 4, 8], &[(800, 800), (1920, 1080)], "0.1,0.5,1", 6)
+        (&[2, 4, 8, 16], &[(800, 800), (1920, 1080)], "0.1,0.5,1", 6)
     };
     for &p in ranks {
         for &(w, h) in sizes {
