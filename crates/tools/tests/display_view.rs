@@ -121,25 +121,8 @@ fn view_scripted_drag_shows_render_azimuth_and_q_exits_0() {
     let (x, _g) = screen();
     let dir = tmp("view");
     // Reference tiles: a 20-pixel left drag is azimuth −10° (0.5°/px, ParaView's direction).
-    for (az, sub) in [("-10", "az"), ("0", "base")] {
-        let out = dir.join(sub);
-        let o = tessera(
-            &[
-                "render",
-                "synthetic:8",
-                "--size",
-                "160x120",
-                "--azimuth",
-                az,
-                "--out",
-                out.to_str().unwrap_or(""),
-            ],
-            60,
-        );
-        assert_ok(&o, "tessera render");
-    }
-    let want = load_rgb(&dir.join("az/tile-0.png"));
-    let base = load_rgb(&dir.join("base/tile-0.png"));
+    let want = render_view(&dir, "az", "-10");
+    let base = render_view(&dir, "base", "0");
     let moved = want
         .2
         .iter()
