@@ -16,6 +16,8 @@ pub struct FrameSummary {
     pub total_s: f64,
     pub blend_s_max: f64,
     pub compress_s_max: f64,
+    /// Slowest rank's time in the communicator (transfers and waiting).
+    pub comm_s_max: f64,
     /// Summed over ranks.
     pub bytes_sent: u64,
     pub messages_sent: u64,
@@ -23,7 +25,7 @@ pub struct FrameSummary {
 
 /// Collective: reduce one frame's per-rank statistics.
 pub fn summarize(comm: &dyn Communicator, s: &FrameStats) -> Result<FrameSummary, CompositeError> {
-    let mut t = [s.total_s, s.blend_s, s.compress_s];
+    let mut t = [s.total_s, s.blend_s, s.compress_s, s.comm_s];
     comm.allreduce_f64(&mut t, ReduceOp::Max)?;
     let mut b = [s.bytes_sent, s.messages_sent];
     comm.allreduce_u64(&mut b, ReduceOp::Sum)?;
@@ -31,6 +33,7 @@ pub fn summarize(comm: &dyn Communicator, s: &FrameStats) -> Result<FrameSummary
         total_s: t[0],
         blend_s_max: t[1],
         compress_s_max: t[2],
+        comm_s_max: t[3],
         bytes_sent: b[0],
         messages_sent: b[1],
     })
@@ -230,6 +233,34 @@ pub fn copy_bandwidth_all(comm: &dyn Communicator, bytes: usize) -> Result<f64, 
         best = best.min(e[0]);
     }
     Ok(2.0 * (bytes * reps) as f64 * comm.size() as f64 / best.max(1e-9))
+}
+
+/// Collective: the rate of one message between two ranks as the compositor sends it, every
+/// even rank sending `bytes` to the next odd rank while that one sends `bytes` back (one
+/// [`Communicator::exchange`] each, as a binary-swap round does): bytes received per second
+/// on one rank, the median of 5 (a lone last rank of an odd count sits out). On one host this
+/// is MPI's shared-memory path: with no single-copy mechanism, a copy into shared memory and
+/// one out of it, plus the receive buffer's allocation.
+pub fn transfer_bandwidth(comm: &dyn Communicator, bytes: usize) -> Result<f64, CompositeError> {
+    let (me, p) = (comm.rank(), comm.size());
+    let peer = if me % 2 == 0 { me + 1 } else { me - 1 };
+    let data = vec![1u8; bytes.max(1)];
+    let mut times = Vec::with_capacity(6);
+    for _ in 0..6 {
+        comm.barrier()?;
+        let t = Instant::now();
+        if peer < p {
+            let got = comm.exchange(&[(peer, 1, &data)], &[(peer, 1)])?;
+            std::hint::black_box(&got);
+        }
+        let mut e = [t.elapsed().as_secs_f64()];
+        comm.allreduce_f64(&mut e, ReduceOp::Max)?;
+        times.push(e[0]);
+    }
+    // The first is a warm-up.
+    let mut t = times[1..].to_vec();
+    t.sort_by(f64::total_cmp);
+    Ok(data.len() as f64 / t[t.len() / 2].max(1e-9))
 }
 
 /// A lower bound on the time to composite one `n`-pixel tile of `b` bytes a pixel on `p` ranks

@@ -1,15 +1,16 @@
 //! One frame: validate and exchange footprints (one allgather), plan every tile, gather each
 //! member's chunk, run the single-image schedule, collect at display ranks, agree on errors.
 
-use crate::image::ColorFormat;
+use crate::assemble::{assemble, Segment};
 use crate::image::Image;
 use crate::layout::{Footprint, Layout};
 use crate::net::Net;
 use crate::plan::{plan_tiles, Contributors, TilePlan};
+use crate::pool;
 use crate::single::{Group, Piece};
 use crate::sparse::{Op, Sparse, View};
 use crate::stats::FrameStats;
-use crate::{CompositeError, Contribution, Mode, Options, TileOutput, TileSpec, FAR_DEPTH};
+use crate::{CompositeError, Contribution, Mode, Options, TileOutput, TileSpec};
 use comm::{Communicator, ReduceOp};
 use geom::Rect;
 use std::collections::HashMap;
@@ -230,12 +231,14 @@ fn run_frame(
 
     // Phase 1: my images to the members whose chunks hold them.
     let mut kept: HashMap<usize, Sparse> = HashMap::new();
-    for (t, img) in &mine {
-        let (Some(plan), Some((layout, _))) = (&plans[*t], geo.get(t)) else {
+    for (t, img) in mine {
+        let (Some(plan), Some((layout, _))) = (&plans[t], geo.get(&t)) else {
             continue;
         };
         let t0 = Instant::now();
-        let s = layout.sparse_of(&tiles[*t].rect, img, net.z);
+        let s = layout.sparse_of(&tiles[t].rect, &img, net.z);
+        // The image's pages are mapped: they carry this frame's messages or final tile.
+        pool::give_bytes(img.color);
         net.stats.compress_s += t0.elapsed().as_secs_f64();
         let owner = plan
             .chunks
@@ -243,9 +246,9 @@ fn run_frame(
             .position(|c| c.contains(&me))
             .map(|j| plan.members[j]);
         match owner {
-            Some(o) if o != me => net.send(o, tag(*t) + TAG_CHUNK, &s.view())?,
+            Some(o) if o != me => net.send(o, tag(t) + TAG_CHUNK, &s.view())?,
             _ => {
-                kept.insert(*t, s);
+                kept.insert(t, s);
             }
         }
     }
@@ -338,31 +341,21 @@ fn run_frame(
         let bufs = net.exchange(&[], &recvs)?;
         let got = net.decode_all(&bufs, &recvs);
         let t0 = Instant::now();
-        // Each pixel is written once (the background applied once, under everything) when
-        // the final pieces cover the tile, as every schedule's do; otherwise fill first.
-        let covered = ranges.iter().map(|r| r.0 .1 - r.0 .0).sum::<usize>() == n;
-        let mut color = if covered {
-            vec![0u8; n * opts.format.bytes_per_pixel()]
-        } else {
-            background_bytes(opts.format, bg, n)
-        };
-        let mut depth = net.z.then(|| vec![FAR_DEPTH; n]);
         let own = mine.as_ref().map(Sparse::view);
-        for (range, src) in ranges {
-            let img = match src {
-                Held::Mine => own.as_ref(),
-                Held::Received(k) => got.get(k),
-                Held::Empty => None,
-            };
-            layout.write_final(
-                range,
-                img,
-                bg,
-                opts.format,
-                &mut color,
-                depth.as_deref_mut(),
-            );
-        }
+        let segs: Vec<Segment<'_>> = ranges
+            .iter()
+            .map(|&((lo, hi), src)| Segment {
+                lo,
+                hi,
+                img: match src {
+                    Held::Mine => own.as_ref(),
+                    Held::Received(k) => got.get(k),
+                    Held::Empty => None,
+                },
+            })
+            .collect();
+        // Each pixel written once, the background applied once under everything.
+        let (color, depth) = assemble(layout, &segs, bg, opts.format, net.z);
         net.stats.blend_s += t0.elapsed().as_secs_f64();
         let image = Image {
             rect: spec.rect,
@@ -376,6 +369,7 @@ fn run_frame(
 }
 
 /// Where the display rank finds a final piece.
+#[derive(Clone, Copy)]
 enum Held {
     /// Known empty (no contributor touches its range).
     Empty,
@@ -383,12 +377,4 @@ enum Held {
     Mine,
     /// The `k`-th receive.
     Received(usize),
-}
-
-/// `n` pixels of the background `bg` in `format`.
-fn background_bytes(format: ColorFormat, bg: [f32; 4], n: usize) -> Vec<u8> {
-    let bpp = format.bytes_per_pixel();
-    let mut px = [0u8; 16];
-    format.write_px(bg, &mut px[..bpp]);
-    px[..bpp].repeat(n)
 }

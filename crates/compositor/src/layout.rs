@@ -1,10 +1,10 @@
 //! A tile's pixel order: row-major, or interlaced (rows in bit-reversed order, so that any
-//! contiguous range of pixels samples the whole tile); footprints in that order; conversion
-//! between images and the sparse pixel ranges that strategies split.
+//! contiguous range of pixels samples the whole tile); footprints in that order; an image's
+//! sparse form over that order (the final tile is put back together by `assemble`).
 
 use crate::image::{ColorFormat, Image};
 use crate::runs::Builder;
-use crate::sparse::{over, Sparse, View};
+use crate::sparse::Sparse;
 use crate::FAR_DEPTH;
 use geom::Rect;
 
@@ -98,89 +98,13 @@ impl Layout {
         b.finish()
     }
 
-    /// Call `f(at, k, take)` for each row span of the linear range `lo..lo + len`: `take`
-    /// pixels from row-major index `at`, the `k`-th to `k + take`-th of the range.
-    fn spans(&self, lo: usize, len: usize, mut f: impl FnMut(usize, usize, usize)) {
-        let (mut i, mut k) = (lo, 0usize);
-        while k < len {
-            let (slot, x) = (i / self.w, i % self.w);
-            let take = (self.w - x).min(len - k);
-            f(self.slot_row[slot] as usize * self.w + x, k, take);
-            i += take;
-            k += take;
+    /// For each row of the tile, top to bottom, its slot in the layout order.
+    pub(crate) fn slots_by_row(&self) -> Vec<u32> {
+        let mut inv = vec![0u32; self.h];
+        for (slot, &row) in self.slot_row.iter().enumerate() {
+            inv[row as usize] = slot as u32;
         }
-    }
-
-    /// `len` pixels of the background (encoded as `bg_px`, depth at the far plane) from
-    /// linear index `from`.
-    fn fill_background(
-        &self,
-        (from, len): (usize, usize),
-        bg_px: &[u8],
-        color: &mut [u8],
-        mut depth: Option<&mut [f32]>,
-    ) {
-        let bpp = bg_px.len();
-        self.spans(from, len, |at, _, take| {
-            color[at * bpp..(at + take) * bpp]
-                .chunks_exact_mut(bpp)
-                .for_each(|o| o.copy_from_slice(bg_px));
-            if let Some(dv) = depth.as_deref_mut() {
-                dv[at..at + take].fill(FAR_DEPTH);
-            }
-        });
-    }
-
-    /// Write the final pixels of the linear range `lo..hi` into the tile's row-major colour
-    /// bytes in `format` (and depths): `piece`'s active pixels over `bg`, and `bg` (depth at the
-    /// far plane) for the rest, so that each pixel is written once. `piece` (`None`: known
-    /// empty) covers exactly `lo..hi`.
-    pub(crate) fn write_final(
-        &self,
-        (lo, hi): (usize, usize),
-        piece: Option<&View<'_>>,
-        bg: [f32; 4],
-        format: ColorFormat,
-        color: &mut [u8],
-        mut depth: Option<&mut [f32]>,
-    ) {
-        let bpp = format.bytes_per_pixel();
-        let mut bg_px = [0u8; 16];
-        format.write_px(bg, &mut bg_px[..bpp]);
-        let bg_px = &bg_px[..bpp];
-        let Some(piece) = piece else {
-            self.fill_background((lo, hi - lo), bg_px, color, depth);
-            return;
-        };
-        let (mut off, mut k0) = (0usize, 0usize);
-        for r in piece.runs.iter() {
-            let (gap, a) = (r[0] as usize, r[1] as usize);
-            self.fill_background((lo + off, gap), bg_px, color, depth.as_deref_mut());
-            off += gap;
-            let c = &piece.color[k0..k0 + a];
-            let d = piece.depth.as_deref().map(|d| &d[k0..k0 + a]);
-            self.spans(lo + off, a, |at, k, take| {
-                let dst = &mut color[at * bpp..(at + take) * bpp];
-                let src = &c[k..k + take];
-                match bytemuck::try_cast_slice_mut::<u8, [f32; 4]>(dst) {
-                    Ok(px) if format == ColorFormat::Rgba32F && cfg!(target_endian = "little") => {
-                        px.iter_mut().zip(src).for_each(|(o, c)| *o = over(*c, bg));
-                    }
-                    _ => {
-                        for (px, out) in src.iter().zip(dst.chunks_exact_mut(bpp)) {
-                            format.write_px(over(*px, bg), out);
-                        }
-                    }
-                }
-                if let (Some(dv), Some(d)) = (depth.as_deref_mut(), d) {
-                    dv[at..at + take].copy_from_slice(&d[k..k + take]);
-                }
-            });
-            off += a;
-            k0 += a;
-        }
-        let rest = (hi - lo).saturating_sub(off);
-        self.fill_background((lo + off, rest), bg_px, color, depth);
+        inv
     }
 }
 
@@ -271,8 +195,13 @@ mod tests {
         let s = l.sparse_of(&tile, &img, false);
         assert_eq!((s.len(), s.active()), (20, 5));
         let f = ColorFormat::Rgba32F;
-        let mut bytes = vec![7u8; 20 * f.bytes_per_pixel()];
-        l.write_final((0, 20), Some(&s.view()), [0.0; 4], f, &mut bytes, None);
+        let v = s.view();
+        let piece = crate::assemble::Segment {
+            lo: 0,
+            hi: 20,
+            img: Some(&v),
+        };
+        let (bytes, _) = crate::assemble::assemble(&l, &[piece], [0.0; 4], f, false);
         let out = f.get_all(&bytes);
         for y in 0..4 {
             for x in 0..5 {

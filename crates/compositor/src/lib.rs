@@ -16,11 +16,13 @@
 //! than [`FAR_DEPTH`] (nearest depth wins; exact ties go to the larger colour, so the result
 //! does not depend on rank order).
 
+mod assemble;
 pub mod bench;
 pub mod check;
 mod cull;
 mod frame;
 mod image;
+pub mod kernels;
 mod layout;
 mod net;
 mod plan;

@@ -79,7 +79,10 @@ impl<'a> Net<'a> {
         s: &View<'_>,
     ) -> Result<(), CompositeError> {
         let b = self.encode(s);
-        Ok(self.comm.send_vec(dest, tag, b)?)
+        let t = Instant::now();
+        self.comm.send_vec(dest, tag, b)?;
+        self.stats.comm_s += t.elapsed().as_secs_f64();
+        Ok(())
     }
 
     /// Post `sends` and the receives `recvs` at once; the messages in `recvs` order (read them
@@ -98,11 +101,13 @@ impl<'a> Net<'a> {
             .map(|(d, t, b)| (*d, *t, b.as_slice()))
             .collect();
         let want: Vec<(usize, u32)> = recvs.iter().map(|&(s, t, _)| (s, t)).collect();
+        let t = Instant::now();
         let got = if out.is_empty() && want.is_empty() {
             Vec::new()
         } else {
             self.comm.exchange(&out, &want)?
         };
+        self.stats.comm_s += t.elapsed().as_secs_f64();
         bufs.into_iter().for_each(|(_, _, b)| pool::give_bytes(b));
         if got.len() != recvs.len() {
             return Err(CompositeError::Comm(comm::CommError::Invalid(format!(

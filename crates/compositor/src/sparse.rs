@@ -264,8 +264,13 @@ fn blend_span(
     let bc = &back.color[bi..bi + n];
     match op {
         Op::Over => {
-            out.color
-                .extend(fc.iter().zip(bc).map(|(f, b)| over(*f, *b)));
+            let mut buf = [[0.0f32; 4]; OVER_CHUNK];
+            out.color.reserve(n);
+            for (f, b) in fc.chunks(OVER_CHUNK).zip(bc.chunks(OVER_CHUNK)) {
+                let o = &mut buf[..f.len()];
+                over_chunk(f, b, o);
+                out.color.extend_from_slice(o);
+            }
             out.active_run(n);
         }
         Op::Z => {
@@ -294,6 +299,26 @@ pub(crate) fn over(f: [f32; 4], b: [f32; 4]) -> [f32; 4] {
         f[2] + t * b[2],
         f[3] + t * b[3],
     ]
+}
+
+/// Pixels per step of [`over_chunk`] (a stack buffer of 1 KiB).
+pub(crate) const OVER_CHUNK: usize = 64;
+
+/// `out[k] = over(front[k], back[k])` for slices of one length (at most [`OVER_CHUNK`] for
+/// callers that stage through a stack buffer): each pixel's transmittance first, then one flat
+/// multiply-add over every channel, which compiles to whole-register vector arithmetic (pixel by
+/// pixel, the compiler gathers lanes one at a time: about 1.3× slower, measured).
+#[inline]
+pub(crate) fn over_chunk(front: &[[f32; 4]], back: &[[f32; 4]], out: &mut [[f32; 4]]) {
+    for (o, f) in out.iter_mut().zip(front) {
+        *o = [1.0 - f[3]; 4];
+    }
+    let o: &mut [f32] = bytemuck::cast_slice_mut(out);
+    let f: &[f32] = bytemuck::cast_slice(front);
+    let b: &[f32] = bytemuck::cast_slice(back);
+    for ((o, f), b) in o.iter_mut().zip(f).zip(b) {
+        *o = f + *o * b;
+    }
 }
 
 /// Z test with a rank-independent tie break: nearer depth wins, then the larger colour.

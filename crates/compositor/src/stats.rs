@@ -10,6 +10,9 @@ pub struct FrameStats {
     pub blend_s: f64,
     /// Encoding, decoding, format conversion and lz4.
     pub compress_s: f64,
+    /// Inside the communicator for image messages: transfers and waiting for peers.
+    #[serde(default)]
+    pub comm_s: f64,
     pub bytes_sent: u64,
     pub bytes_received: u64,
     pub messages_sent: u64,

@@ -1,9 +1,11 @@
 //! Bytes on the wire for sparse images: a 16-byte header, then either the runs and the active
 //! pixels or, when that would be larger, every pixel (dense fallback); optionally lz4.
 //!
-//! Header: magic `b'T'`, flags (bit 0 dense, bit 1 depth, bit 2 lz4), colour format code, 0,
-//! then little-endian u32 pixel count, run count and active count. Decoding checks every count
-//! against the length the receiver expects before allocating anything.
+//! Header: magic `b'T'`, flags (bit 0 dense, bit 1 depth, bit 2 lz4, bit 3 full), colour
+//! format code, 0, then little-endian u32 pixel count, run count and active count. A dense body
+//! is every pixel's colour, then (in z mode) every depth; "full" marks a dense body whose pixels
+//! are all active, which the receiver then reads in place without scanning it. Decoding checks
+//! every count against the length the receiver expects before allocating anything.
 
 use crate::image::ColorFormat;
 use crate::runs::Builder;
@@ -18,6 +20,7 @@ const MAGIC: u8 = b'T';
 const DENSE: u8 = 1;
 const DEPTH: u8 = 2;
 const LZ4: u8 = 4;
+const FULL: u8 = 8;
 /// Whether this machine's f32 and u32 are laid out as on the wire (little-endian).
 const NATIVE: bool = cfg!(target_endian = "little");
 
@@ -31,7 +34,9 @@ pub fn encode_sparse(s: &Sparse, format: ColorFormat, lz4: bool) -> Vec<u8> {
 pub(crate) fn encode_view(s: &View<'_>, format: ColorFormat, lz4: bool) -> Vec<u8> {
     let pb = format.bytes_per_pixel() + if s.has_depth() { 4 } else { 0 };
     let sparse_bytes = 8 * s.runs.len() + pb * s.active();
-    let dense = sparse_bytes > pb * s.len;
+    // Every pixel active: the dense body is the pixels as they are (no runs to write or read).
+    let full = s.active() == s.len;
+    let dense = full || sparse_bytes > pb * s.len;
     let mut flags = if s.has_depth() { DEPTH } else { 0 };
     let body_len = if dense { pb * s.len } else { sparse_bytes };
     let mut out = crate::pool::take_bytes(WIRE_HEADER_BYTES + body_len);
@@ -41,7 +46,7 @@ pub(crate) fn encode_view(s: &View<'_>, format: ColorFormat, lz4: bool) -> Vec<u
         out.extend_from_slice(&(v as u32).to_le_bytes());
     }
     if dense {
-        flags |= DENSE;
+        flags |= DENSE | if full { FULL } else { 0 };
         write_dense(s, format, &mut out);
     } else {
         put_u32s(bytemuck::cast_slice(&s.runs), &mut out);
@@ -72,22 +77,29 @@ fn put_u32s(v: &[u32], out: &mut Vec<u8>) {
     }
 }
 
-/// Every pixel: transparent black (depth at the far plane) where inactive.
+/// Every pixel, left to right: transparent black (depth at the far plane) where inactive;
+/// each byte written once.
 fn write_dense(s: &View<'_>, format: ColorFormat, out: &mut Vec<u8>) {
     let bpp = format.bytes_per_pixel();
-    let start = out.len();
-    out.resize(start + bpp * s.len, 0);
-    let color = &mut out[start..];
-    s.for_each_run(|off, c, _| format.write_slice(c, &mut color[off * bpp..(off + c.len()) * bpp]));
+    let mut at = 0usize;
+    s.for_each_run(|off, c, _| {
+        out.resize(out.len() + (off - at) * bpp, 0);
+        format.put_all(c, out);
+        at = off + c.len();
+    });
+    out.resize(out.len() + (s.len - at) * bpp, 0);
     if let Some(d) = &s.depth {
-        let mut depth = vec![FAR_DEPTH; s.len];
-        s.for_each_run(|off, _, dv| {
-            if let Some(dv) = dv {
-                depth[off..off + dv.len()].copy_from_slice(dv);
-            }
-        });
         debug_assert_eq!(d.len(), s.active());
-        put_u32s(bytemuck::cast_slice(&depth), out);
+        let far = FAR_DEPTH.to_bits().to_le_bytes();
+        let mut at = 0usize;
+        s.for_each_run(|off, _, dv| {
+            (at..off).for_each(|_| out.extend_from_slice(&far));
+            if let Some(dv) = dv {
+                put_u32s(bytemuck::cast_slice(dv), out);
+            }
+            at = off + dv.map_or(0, <[f32]>::len);
+        });
+        (at..s.len).for_each(|_| out.extend_from_slice(&far));
     }
 }
 
@@ -122,7 +134,7 @@ pub(crate) fn decode_view(
         return Err(format!("byte 0: bad magic {:#04x}", bytes[0]));
     }
     let flags = bytes[1];
-    if flags & !(DENSE | DEPTH | LZ4) != 0 {
+    if flags & !(DENSE | DEPTH | LZ4 | FULL) != 0 || flags & (FULL | DENSE) == FULL {
         return Err(format!("byte 1: unknown flags {flags:#04x}"));
     }
     let format = ColorFormat::from_code(bytes[2])
@@ -149,6 +161,11 @@ pub(crate) fn decode_view(
             "byte 8: {nruns} runs / {nactive} active pixels exceed {len} pixels"
         ));
     }
+    if flags & FULL != 0 && nactive != len {
+        return Err(format!(
+            "byte 12: {nactive} active pixels in a full image of {len}"
+        ));
+    }
     let pb = format.bytes_per_pixel() + if with_depth { 4 } else { 0 };
     let dense = flags & DENSE != 0;
     let body_len = if dense {
@@ -163,6 +180,7 @@ pub(crate) fn decode_view(
         nactive,
         format,
         with_depth,
+        full: flags & FULL != 0,
     };
     if flags & LZ4 != 0 {
         let mut buf = vec![0u8; body_len];
@@ -188,6 +206,8 @@ struct Body {
     nactive: usize,
     format: ColorFormat,
     with_depth: bool,
+    /// A dense body whose pixels the sender says are all active.
+    full: bool,
 }
 
 /// `bytes` as `T`s, borrowed when aligned and native, else converted.
@@ -226,11 +246,7 @@ impl Body {
         let (cb, db) = body.split_at(self.len * self.format.bytes_per_pixel());
         let color = self.colors(cb);
         let depth = self.with_depth.then(|| cast_or(db, f32s));
-        let all_on = match &depth {
-            Some(d) => d.iter().all(|&v| v < FAR_DEPTH),
-            None => color.iter().all(|p| p[3] > 0.0),
-        };
-        if all_on {
+        if self.full {
             // Every pixel active: the body is already the sparse form.
             return View {
                 len: self.len,
@@ -361,6 +377,35 @@ mod tests {
             decode_view(&e, 1000, false).unwrap().color,
             Cow::Owned(_)
         ));
+    }
+
+    #[test]
+    fn full_images_are_dense_and_not_scanned() {
+        let mut b = Builder::new(true);
+        for k in 0..50 {
+            b.push_one([0.5, 0.25, 0.125, 0.5], k as f32 / 64.0);
+        }
+        let s = b.finish();
+        let mut e = encode_sparse(&s, ColorFormat::Rgba32F, false);
+        assert_eq!(e[1], DENSE | FULL | DEPTH);
+        assert_eq!(e.len(), WIRE_HEADER_BYTES + 50 * 20);
+        // The receiver trusts the flag: a pixel cleared on the way stays active (no scan).
+        e[WIRE_HEADER_BYTES..WIRE_HEADER_BYTES + 16].fill(0);
+        let v = decode_view(&e, 50, true).unwrap();
+        assert_eq!((v.active(), v.runs.as_ref()), (50, &[[0u32, 50]][..]));
+        assert_eq!(v.color[0], [0.0; 4]);
+        drop(v);
+        // Partly active dense images are scanned, and the flag needs the dense bit.
+        let mut bad = e.clone();
+        bad[1] = FULL | DEPTH;
+        assert!(decode_sparse(&bad, 50, true)
+            .unwrap_err()
+            .contains("byte 1"));
+        let mut bad = e;
+        bad[12] = 49;
+        assert!(decode_sparse(&bad, 50, true)
+            .unwrap_err()
+            .contains("byte 12"));
     }
 
     #[test]

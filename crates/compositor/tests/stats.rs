@@ -131,7 +131,7 @@ fn frame_stats_serialize_plainly() {
     assert_eq!(v["total_s"], 0.5);
     assert_eq!(v["bytes_sent"], 7);
     assert_eq!(v["messages_received"], 2);
-    assert_eq!(v.as_object().unwrap().len(), 7);
+    assert_eq!(v.as_object().unwrap().len(), 8);
     let back: compositor::FrameStats = serde_json::from_value(v).unwrap();
     assert_eq!(back, s);
 }

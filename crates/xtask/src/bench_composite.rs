@@ -27,6 +27,25 @@ struct Line {
     bswap_collect: f64,
     copy_all_bytes_per_s: f64,
     time_bound_s: f64,
+    /// Time in the communicator (transfers and waiting), slowest rank.
+    #[serde(default)]
+    comm_s: f64,
+    /// One message between two ranks, bytes received per second.
+    #[serde(default)]
+    transfer_bytes_per_s: f64,
+    /// Single-core kernel rates (read plus write bytes per second), beside a copy.
+    #[serde(default)]
+    kernel_bytes_per_s: Kernels,
+}
+
+/// `compositor::kernels::KernelRates` as the bench prints it.
+#[derive(Deserialize, Default)]
+struct Kernels {
+    copy: f64,
+    blend: f64,
+    input: f64,
+    encode: f64,
+    write_final: f64,
 }
 
 fn launch(
@@ -84,6 +103,13 @@ fn cases(l: &Line) -> Vec<Case> {
             .param("blend_s", l.blend_s)
             .param("compress_s", l.compress_s)
             .param("copy_all_bytes_per_s", l.copy_all_bytes_per_s)
+            .param("comm_s", l.comm_s)
+            .param("transfer_bytes_per_s", l.transfer_bytes_per_s)
+            .param("kernel_copy_bytes_per_s", l.kernel_bytes_per_s.copy)
+            .param("kernel_blend_bytes_per_s", l.kernel_bytes_per_s.blend)
+            .param("kernel_input_bytes_per_s", l.kernel_bytes_per_s.input)
+            .param("kernel_encode_bytes_per_s", l.kernel_bytes_per_s.encode)
+            .param("kernel_final_bytes_per_s", l.kernel_bytes_per_s.write_final)
     };
     let time = tag(Case::from_runs(
         format!("{what} time"),
