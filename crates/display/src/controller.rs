@@ -10,6 +10,11 @@
 //! - scroll: dolly by [`DOLLY_PER_NOTCH`] per notch (zoom for a parallel projection);
 //! - keys: `r` reset, `l` toggle level of detail, `1`–`9` colour-map preset, `h` status line,
 //!   `q` or Esc quit.
+//!
+//! Interaction, as ParaView has it: a mouse button press starts an interaction and its release
+//! ends it, so the full-quality frame is the first frame after the release. Inputs that have no
+//! end (scroll, `r`, a panel's camera button or transfer-function edit, a scripted drag without
+//! a `press`) count as interacting for [`INTERACTION_HOLD_S`] after them.
 
 use crate::input::{InputEvent, Key, MouseButton};
 use geom::camera::Camera;
@@ -18,8 +23,9 @@ use geom::camera::Camera;
 pub const ORBIT_DEG_PER_PX: f64 = 0.5;
 /// Dolly factor per scroll notch (> 1 moves closer).
 pub const DOLLY_PER_NOTCH: f64 = 1.1;
-/// Seconds after the last camera input during which the view counts as interacting.
-pub const INTERACTION_HOLD_S: f64 = 0.5;
+/// Seconds after an input that has no end (scroll, reset, a drag without a press) during which
+/// the view counts as interacting.
+pub const INTERACTION_HOLD_S: f64 = 0.15;
 
 /// What an event asks of the application besides the camera update.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -84,7 +90,18 @@ pub struct Controller {
     pub status: bool,
     pub preset: u8,
     viewport_h: u32,
+    /// Mouse buttons down (left, right, middle), from [`InputEvent::Button`].
+    held: [bool; 3],
+    /// The time of the last input without an end.
     last_input: Option<f64>,
+}
+
+fn slot(b: MouseButton) -> usize {
+    match b {
+        MouseButton::Left => 0,
+        MouseButton::Right => 1,
+        MouseButton::Middle => 2,
+    }
 }
 
 impl Controller {
@@ -97,13 +114,19 @@ impl Controller {
             status: false,
             preset: 0,
             viewport_h,
+            held: [false; 3],
             last_input: None,
         }
     }
 
     /// Applies one event at time `t` (seconds) and says what else it asks for.
     pub fn apply(&mut self, ev: &InputEvent, t: f64) -> Action {
+        let mut endless = false;
         let action = match *ev {
+            InputEvent::Button { button, pressed } => {
+                self.held[slot(button)] = pressed;
+                Action::None
+            }
             InputEvent::MouseDrag { button, dx, dy } => {
                 match button {
                     MouseButton::Left => orbit(&mut self.camera, dx, dy),
@@ -111,10 +134,13 @@ impl Controller {
                         pan(&mut self.camera, dx, dy, self.viewport_h)
                     }
                 }
+                // Without a press (an old script) nothing will end the drag.
+                endless = !self.held[slot(button)];
                 Action::CameraMoved
             }
             InputEvent::Scroll { dy } => {
                 scroll(&mut self.camera, dy);
+                endless = true;
                 Action::CameraMoved
             }
             InputEvent::Key(k) => self.key(k),
@@ -124,10 +150,22 @@ impl Controller {
                 Action::Resized { w, h }
             }
         };
-        if matches!(action, Action::CameraMoved | Action::Reset) {
-            self.last_input = Some(t);
+        if endless || action == Action::Reset {
+            self.touch(t);
         }
         action
+    }
+
+    /// Marks an input without an end at time `t` (a panel's camera button or transfer-function
+    /// edit): the view counts as interacting for [`INTERACTION_HOLD_S`].
+    pub fn touch(&mut self, t: f64) {
+        self.last_input = Some(self.last_input.map_or(t, |l| l.max(t)));
+    }
+
+    /// True while a mouse button is down or the last input without an end is less than
+    /// [`INTERACTION_HOLD_S`] before `t`.
+    pub fn interacting(&self, t: f64) -> bool {
+        self.held.iter().any(|&h| h) || self.last_input.is_some_and(|l| t - l < INTERACTION_HOLD_S)
     }
 
     fn key(&mut self, k: Key) -> Action {
@@ -153,10 +191,9 @@ impl Controller {
         }
     }
 
-    /// True while the last camera input is less than [`INTERACTION_HOLD_S`] before `t` and LOD
-    /// is on: render at reduced detail.
+    /// True while [`Controller::interacting`] and LOD is on: render at reduced detail.
     pub fn use_lod(&self, t: f64) -> bool {
-        self.lod && self.last_input.is_some_and(|l| t - l < INTERACTION_HOLD_S)
+        self.lod && self.interacting(t)
     }
 }
 
@@ -290,14 +327,76 @@ mod tests {
     }
 
     #[test]
-    fn lod_holds_half_a_second_after_input() {
+    fn endless_inputs_hold_lod_briefly() {
         let mut c = Controller::new(cam(), 100);
         assert!(!c.use_lod(0.0));
         c.apply(&InputEvent::Scroll { dy: 1.0 }, 1.0);
-        assert!(c.use_lod(1.2));
-        assert!(!c.use_lod(1.6));
-        c.apply(&InputEvent::Key(Key::Char('l')), 1.7);
-        c.apply(&InputEvent::Scroll { dy: 1.0 }, 1.8);
-        assert!(!c.use_lod(1.9));
+        assert!(c.use_lod(1.1));
+        assert!(!c.use_lod(1.2), "the hold is {INTERACTION_HOLD_S} s");
+        // A drag without a press (an old script) holds the same way.
+        let drag = InputEvent::MouseDrag {
+            button: MouseButton::Left,
+            dx: 4.0,
+            dy: 0.0,
+        };
+        c.apply(&drag, 2.0);
+        assert!(c.use_lod(2.1) && !c.use_lod(2.2));
+        c.apply(&InputEvent::Key(Key::Char('r')), 3.0);
+        assert!(c.use_lod(3.1) && !c.use_lod(3.2));
+        // Keys other than reset are no interaction.
+        c.apply(&InputEvent::Key(Key::Char('h')), 4.0);
+        assert!(!c.use_lod(4.0));
+        // A panel action.
+        c.touch(5.0);
+        c.touch(4.5); // an older stamp does not shorten the hold
+        assert!(c.use_lod(5.1) && !c.use_lod(5.2));
+        c.apply(&InputEvent::Key(Key::Char('l')), 5.0);
+        assert!(
+            c.interacting(5.1) && !c.use_lod(5.1),
+            "LOD off: full frames"
+        );
+    }
+
+    #[test]
+    fn a_pressed_drag_is_reduced_until_the_release_and_full_at_once_after() {
+        let mut c = Controller::new(cam(), 100);
+        let press = |pressed| InputEvent::Button {
+            button: MouseButton::Right,
+            pressed,
+        };
+        assert_eq!(c.apply(&press(true), 1.0), Action::None);
+        // Held without moving: still the interaction, however long.
+        assert!(c.use_lod(1.0) && c.use_lod(9.0));
+        c.apply(
+            &InputEvent::MouseDrag {
+                button: MouseButton::Right,
+                dx: 3.0,
+                dy: 0.0,
+            },
+            9.0,
+        );
+        assert!(c.use_lod(9.0));
+        c.apply(&press(false), 9.0);
+        // The release ends it: the frame at the same instant is full quality.
+        assert!(!c.interacting(9.0) && !c.use_lod(9.0));
+        // Any one held button keeps it going.
+        c.apply(&press(true), 10.0);
+        c.apply(
+            &InputEvent::Button {
+                button: MouseButton::Left,
+                pressed: true,
+            },
+            10.0,
+        );
+        c.apply(&press(false), 10.5);
+        assert!(c.use_lod(20.0));
+        c.apply(
+            &InputEvent::Button {
+                button: MouseButton::Left,
+                pressed: false,
+            },
+            20.0,
+        );
+        assert!(!c.use_lod(20.0));
     }
 }

@@ -21,6 +21,12 @@ pub enum Key {
 /// What the user did since the last poll.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum InputEvent {
+    /// A mouse button went down (`pressed`) or up. A press starts an interaction that lasts
+    /// until the release (see [`crate::Controller::use_lod`]).
+    Button {
+        button: MouseButton,
+        pressed: bool,
+    },
     /// The cursor moved by (dx, dy) pixels (x right, y down) while `button` was held.
     MouseDrag {
         button: MouseButton,

@@ -4,6 +4,9 @@
 //! The status line: [`Window::set_status`] draws a line of text (e.g. [`status_line`]) over
 //! the top left of every frame shown.
 //!
+//! Interaction ends with the mouse button's release (see [`controller`]): a caller that asks
+//! [`Controller::use_lod`] before each frame draws full quality from the first frame after it.
+//!
 //! Swap lock is the caller's job: call [`Window::prepare_frame`] on every display rank, put a
 //! barrier between, then [`Window::present`].
 
@@ -23,5 +26,5 @@ pub use error::DisplayError;
 pub use input::{InputEvent, Key, MouseButton};
 pub use overlay::{Area, StatusOverlay};
 pub use script::{Script, ScriptError, ScriptPlayer};
-pub use stats::{status_line, FrameMeter};
+pub use stats::{detail_line, status_line, FrameMeter};
 pub use window::{Window, WindowPlacement};

@@ -4,12 +4,19 @@
 //! the first frame and must not decrease:
 //!
 //! ```text
+//! at 0.4 press left          # a button goes down: left|right|middle
 //! at 0.5 drag left 10 0      # drag with left|right|middle by dx dy pixels (y down)
+//! at 0.5 release left        # the button goes up: the interaction ends here
 //! at 0.6 scroll 1            # wheel notches, positive = away from the user (dolly in)
 //! at 1.0 key r               # a key: one character, or esc|enter|space
 //! at 1.5 resize 640 480
 //! at 2.0 key q               # or: at 2.0 close
 //! ```
+//!
+//! `press` and `release` bracket a drag as a mouse does: reduced detail from the press, full
+//! quality from the first frame after the release. A `drag` without a `press` before it (the
+//! format before `press`/`release` existed) still orbits or pans; like a scroll, it counts as
+//! interacting for [`crate::controller::INTERACTION_HOLD_S`] after it.
 
 use crate::input::{InputEvent, Key, MouseButton};
 use std::path::{Path, PathBuf};
@@ -93,6 +100,17 @@ fn size(tok: Option<&str>, what: &str) -> Result<u32, String> {
     }
 }
 
+fn button(tok: Option<&str>, what: &str) -> Result<MouseButton, String> {
+    match tok {
+        Some("left") => Ok(MouseButton::Left),
+        Some("right") => Ok(MouseButton::Right),
+        Some("middle") => Ok(MouseButton::Middle),
+        other => Err(format!(
+            "{what} button {other:?}: expected left|right|middle"
+        )),
+    }
+}
+
 fn parse_line(line: &str) -> Result<(f64, InputEvent), String> {
     let mut toks = line.split_whitespace();
     if toks.next() != Some("at") {
@@ -103,13 +121,12 @@ fn parse_line(line: &str) -> Result<(f64, InputEvent), String> {
         return Err(format!("time {t} is negative"));
     }
     let ev = match toks.next() {
+        Some(what @ ("press" | "release")) => InputEvent::Button {
+            button: button(toks.next(), what)?,
+            pressed: what == "press",
+        },
         Some("drag") => {
-            let button = match toks.next() {
-                Some("left") => MouseButton::Left,
-                Some("right") => MouseButton::Right,
-                Some("middle") => MouseButton::Middle,
-                other => return Err(format!("drag button {other:?}: expected left|right|middle")),
-            };
+            let button = button(toks.next(), "drag")?;
             let dx = num(toks.next(), "dx")?;
             let dy = num(toks.next(), "dy")?;
             InputEvent::MouseDrag { button, dx, dy }
@@ -137,7 +154,7 @@ fn parse_line(line: &str) -> Result<(f64, InputEvent), String> {
         Some("close") => InputEvent::Close,
         other => {
             return Err(format!(
-                "event {other:?}: expected drag|scroll|key|resize|close"
+                "event {other:?}: expected press|release|drag|scroll|key|resize|close"
             ))
         }
     };
@@ -185,7 +202,8 @@ mod tests {
     fn parses_every_event_kind() {
         let s = parse(
             "# demo\n\nat 0.5 drag left 10 -2.5\nat 0.5 drag right 1 2 # pan\nat 0.6 scroll -1\n\
-             at 1 key R\nat 1 key esc\nat 1.5 resize 640 480\nat 2 close\n",
+             at 1 key R\nat 1 key esc\nat 1.5 resize 640 480\nat 2 close\n\
+             at 2 press middle\nat 2.5 release middle\n",
         )
         .unwrap();
         assert_eq!(
@@ -212,6 +230,20 @@ mod tests {
                 (1.0, InputEvent::Key(Key::Escape)),
                 (1.5, InputEvent::Resize { w: 640, h: 480 }),
                 (2.0, InputEvent::Close),
+                (
+                    2.0,
+                    InputEvent::Button {
+                        button: MouseButton::Middle,
+                        pressed: true
+                    }
+                ),
+                (
+                    2.5,
+                    InputEvent::Button {
+                        button: MouseButton::Middle,
+                        pressed: false
+                    }
+                ),
             ]
         );
     }
@@ -231,6 +263,13 @@ mod tests {
             ("key q", "s.txt:1: expected `at"),
             ("at -1 close", "s.txt:1: time -1 is negative"),
             ("at 1 resize 0 5", "s.txt:1: width `0`"),
+            ("at 1 press", "s.txt:1: press button None"),
+            ("at 1 release up", "s.txt:1: release button Some(\"up\")"),
+            ("at 1 release left now", "s.txt:1: unexpected `now`"),
+            (
+                "at 1 hover",
+                "s.txt:1: event Some(\"hover\"): expected press|release",
+            ),
         ];
         for (text, want) in cases {
             let e = parse(text).unwrap_err().to_string();

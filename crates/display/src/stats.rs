@@ -1,4 +1,5 @@
-//! The status line's figures: frames per second over the last second, and the line's text.
+//! The status line's figures: frames per second over the last second, and the line's text; the
+//! line that marks a change of detail.
 
 use std::collections::VecDeque;
 
@@ -48,6 +49,18 @@ impl FrameMeter {
     }
 }
 
+/// The line marking the first frame of a new level of detail (or a full-quality frame of a new
+/// view): `detail full|reduced: frame N started at S s, presented at T s`, on the script's
+/// clock (seconds since the first frame): `started` when the frame took its input, `presented`
+/// once it was shown. The display benchmark measures the time from the last input to full
+/// quality with it.
+pub fn detail_line(frame: u64, started: f64, presented: f64, reduced: bool) -> String {
+    format!(
+        "detail {}: frame {frame} started at {started:.3} s, presented at {presented:.3} s",
+        if reduced { "reduced" } else { "full" }
+    )
+}
+
 /// The status line: `frame N  X ms  Y fps  Z tets/s  lod on (interacting)|full`.
 /// `lod` says whether this frame was drawn at reduced resolution.
 pub fn status_line(frame: u64, frame_s: f64, fps: f64, tets_per_s: f64, lod: bool) -> String {
@@ -91,5 +104,18 @@ mod tests {
             "frame 42  85.3 ms  11.7 fps  2.500e6 tets/s  lod on (interacting)"
         );
         assert!(status_line(1, 1.0, 1.0, 1.0, false).ends_with("lod full"));
+    }
+
+    #[test]
+    fn detail_line_names_level_frame_and_times() {
+        // The display benchmark (xtask bench_display.rs) parses exactly these lines.
+        assert_eq!(
+            detail_line(120, 11.9, 12.34567, false),
+            "detail full: frame 120 started at 11.900 s, presented at 12.346 s"
+        );
+        assert_eq!(
+            detail_line(7, 0.95, 1.0, true),
+            "detail reduced: frame 7 started at 0.950 s, presented at 1.000 s"
+        );
     }
 }

@@ -215,7 +215,10 @@ impl Window {
         let mut out = Vec::new();
         let raw: Vec<WindowEvent> = glfw::flush_messages(&self.events).map(|(_, e)| e).collect();
         for e in raw {
-            if let Some(ev) = self.translate(e) {
+            if let WindowEvent::Focus(false) = e {
+                // A release that goes elsewhere must not leave the interaction running.
+                out.extend(release_all(&mut self.held));
+            } else if let Some(ev) = self.translate(e) {
                 out.push(ev);
             }
         }
@@ -242,14 +245,16 @@ impl Window {
                 })
             }
             WindowEvent::MouseButton(b, action, _) => {
-                let slot = match b {
-                    glfw::MouseButton::Button1 => 0,
-                    glfw::MouseButton::Button2 => 1,
-                    glfw::MouseButton::Button3 => 2,
+                let (slot, button) = match b {
+                    glfw::MouseButton::Button1 => (0, MouseButton::Left),
+                    glfw::MouseButton::Button2 => (1, MouseButton::Right),
+                    glfw::MouseButton::Button3 => (2, MouseButton::Middle),
                     _ => return None,
                 };
-                self.held[slot] = action != glfw::Action::Release;
-                None
+                let pressed = action != glfw::Action::Release;
+                let changed = self.held[slot] != pressed;
+                self.held[slot] = pressed;
+                changed.then_some(InputEvent::Button { button, pressed })
             }
             WindowEvent::Scroll(_, dy) => Some(InputEvent::Scroll { dy }),
             WindowEvent::Key(k, _, glfw::Action::Press | glfw::Action::Repeat, _) => {
@@ -284,6 +289,22 @@ impl Drop for Window {
     }
 }
 
+/// Releases every held button (left, right, middle): the release events.
+fn release_all(held: &mut [bool; 3]) -> Vec<InputEvent> {
+    let buttons = [MouseButton::Left, MouseButton::Right, MouseButton::Middle];
+    let out = buttons
+        .into_iter()
+        .zip(held.iter())
+        .filter(|(_, &h)| h)
+        .map(|(button, _)| InputEvent::Button {
+            button,
+            pressed: false,
+        })
+        .collect();
+    *held = [false; 3];
+    out
+}
+
 /// GLFW key codes are ASCII for letters and digits; keypad digits map to digits.
 fn map_key(k: glfw::Key) -> Option<Key> {
     let code = k as i32;
@@ -308,6 +329,21 @@ mod tests {
         assert!(e.contains("DISPLAY") && e.contains("xvfb-run"), "{e}");
         assert!(check_display_env(Some(std::ffi::OsStr::new(""))).is_err());
         assert!(check_display_env(Some(std::ffi::OsStr::new(":3"))).is_ok());
+    }
+
+    #[test]
+    fn losing_focus_releases_the_held_buttons() {
+        let mut held = [true, false, true];
+        let up = |button| InputEvent::Button {
+            button,
+            pressed: false,
+        };
+        assert_eq!(
+            release_all(&mut held),
+            vec![up(MouseButton::Left), up(MouseButton::Middle)]
+        );
+        assert_eq!(held, [false; 3]);
+        assert!(release_all(&mut held).is_empty());
     }
 
     #[test]

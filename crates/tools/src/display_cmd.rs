@@ -7,6 +7,12 @@
 //! every rank with status 0); all ranks render and composite; display ranks upload their tile;
 //! a barrier (the swap lock); display ranks present.
 //!
+//! Detail: reduced from a mouse button's press to its release (and for
+//! [`display::controller::INTERACTION_HOLD_S`] after a scroll, a reset, a panel camera button or
+//! transfer-function edit), full from the first frame after. With the status line on (key `h`)
+//! the controller prints [`display::detail_line`] to stderr for the first reduced frame of an
+//! interaction and for the first full-quality frame after it (or of any new view).
+//!
 //! With `--panel` the controller also serves the browser panel (see [`crate::panel_link`]): it
 //! takes the panel's events before the camera broadcast, then broadcasts the panel's changes
 //! (a new transfer function, a screenshot request) so that every rank applies them to the same
@@ -247,6 +253,8 @@ pub fn run_on(
     let mut meter = display::FrameMeter::default();
     let (mut chosen_preset, mut applied_preset) = (0u8, 0u8);
     let mut lod_scale = LodScale::default();
+    // The detail and camera of the last frame shown.
+    let mut last_shown: Option<(bool, Camera)> = None;
     loop {
         let frame_t = Instant::now();
         let t = start.elapsed().as_secs_f64();
@@ -277,14 +285,21 @@ pub fn run_on(
                     bounds: session.bounds(),
                     aspect: wall.viewport.w as f64 / wall.viewport.h.max(1) as f64,
                 };
-                l.take(job, &mut ctl, frame + 1)
+                let before = ctl.camera;
+                let sync = l.take(job, &mut ctl, frame + 1);
+                // A camera button or a transfer-function edit is an input without an end.
+                if ctl.camera != before || sync.tf.is_some() {
+                    ctl.touch(t);
+                }
+                sync
             }
             None => Sync::default(),
         };
         let mut bytes = FrameState {
             camera: ctl.camera,
-            // Reduced resolution while the user interacts, when LOD is on.
-            lod: ctl.lod && ctl.use_lod(t),
+            // Reduced resolution while the user interacts, when LOD is on: the events of this
+            // frame are in, so a release just now gives a full frame at once.
+            lod: ctl.use_lod(t),
             scale: lod_scale.scale,
             status: ctl.status,
             // 0: the preset of the options; p + 1: built-in preset p.
@@ -345,6 +360,16 @@ pub fn run_on(
         phase(comm, presented)?;
 
         frame += 1;
+        // The first reduced frame, and the first full one after reduced frames or of a new
+        // view (a whole short drag may fall within one full frame, whose view is the old one).
+        let new_detail =
+            last_shown.is_none_or(|(r, c)| if reduced { !r } else { r || c != state.camera });
+        if is_controller && state.status && new_detail {
+            // On the script's clock, once presented: the benchmark's time to full quality.
+            let at = start.elapsed().as_secs_f64();
+            eprintln!("{}", display::detail_line(frame, t, at, reduced));
+        }
+        last_shown = Some((reduced, state.camera));
         if reduced && is_controller {
             // After the swap lock: the slowest rank's frame.
             lod_scale.adapt(frame_t.elapsed().as_secs_f64());

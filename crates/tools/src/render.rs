@@ -174,6 +174,11 @@ pub struct Session<'c> {
     plan: Plan,
     scene: renderer::Scene,
     backend: Box<dyn renderer::Backend>,
+    /// A backend of its own for reduced frames (made by [`Session::prepare_lod`] with the
+    /// stand-in), so that neither backend's scene cache is dropped when the detail changes:
+    /// the first full frame after an interaction uploads nothing again.
+    coarse_backend: Option<Box<dyn renderer::Backend>>,
+    backend_name: String,
     tree: partition::KdTree,
     bounds: geom::Aabb,
     base_camera: geom::camera::Camera,
@@ -183,6 +188,8 @@ pub struct Session<'c> {
     /// The coarse stand-in for interaction (see [`crate::lod`]), once [`Session::prepare_lod`]
     /// built it and only where it has fewer tets than the piece.
     coarse: Option<renderer::Piece>,
+    /// The scalar each point of the opaque pass is coloured by (None: a colour of its own).
+    opaque_scalars: Vec<Option<f64>>,
     /// Tets drawn in a reduced frame, over all ranks (0 before [`Session::prepare_lod`]).
     pub lod_tets: u64,
     /// Tets read, over all ranks.
@@ -222,6 +229,29 @@ fn scaled_tiles(tiles: &[TileSpec], scale: f64) -> Vec<TileSpec> {
             }
         })
         .collect()
+}
+
+/// The opaque pass ([`setup::opaque`]) and the scalar each of its points is coloured by: a
+/// file surface's point scalar where it has no colours, an isosurface's value; None for a
+/// colour of its own.
+fn opaque_with_scalars(
+    surface: &mesh::Surface,
+    piece: &renderer::Piece,
+    isovalues: &[f64],
+    tf: &renderer::transfer::TransferFunction,
+) -> Result<(renderer::OpaqueMesh, Vec<Option<f64>>)> {
+    let mut o = setup::opaque(surface, piece, &[], tf)?;
+    let mut by: Vec<Option<f64>> = match (&surface.colors, &surface.scalars) {
+        (None, Some(s)) => s.iter().map(|&v| Some(v)).collect(),
+        _ => Vec::new(),
+    };
+    by.resize(o.points.len(), None);
+    for &v in isovalues {
+        let iso = setup::opaque(&mesh::Surface::default(), piece, &[v], tf)?;
+        by.resize(by.len() + iso.points.len(), Some(v));
+        o.append(&iso);
+    }
+    Ok((o, by))
 }
 
 /// What one frame took on this rank.
@@ -343,10 +373,10 @@ impl<'c> Session<'c> {
             let range = setup::scalar_range(a, data_range)?;
             let tf = setup::transfer_function(a, range)?;
             let piece = setup::piece(&part_mesh)?;
-            let opaque = setup::opaque(&part_surface, &piece, &a.isosurface, &tf)?;
-            Ok((piece, opaque, tf))
+            let (opaque, by) = opaque_with_scalars(&part_surface, &piece, &a.isosurface, &tf)?;
+            Ok((piece, opaque, by, tf))
         })();
-        let (piece, opaque, tf) = phase(comm, scene)?;
+        let (piece, opaque, opaque_scalars, tf) = phase(comm, scene)?;
         let bounds = setup::global_bounds(comm, &[part_mesh.bounds(), part_surface.bounds()])?;
         let unit_distance = match a.unit_distance {
             Some(u) => u,
@@ -396,6 +426,8 @@ impl<'c> Session<'c> {
             plan,
             scene,
             backend,
+            coarse_backend: None,
+            backend_name: a.backend.clone(),
             tree,
             bounds,
             base_camera,
@@ -408,6 +440,7 @@ impl<'c> Session<'c> {
             ],
             radix_k: a.radix_k,
             coarse: None,
+            opaque_scalars,
             lod_tets: 0,
             tets_in,
             tets_partitioned,
@@ -440,8 +473,25 @@ impl<'c> Session<'c> {
         let mut tf = renderer::transfer::TransferFunction::preset(name)?;
         tf.rescale(lo, hi);
         self.scene.tf = tf;
+        self.recolor_opaque();
         self.scene.generation += 1;
         Ok(())
+    }
+
+    /// Colours isosurfaces and scalar-coloured surfaces by the current transfer function.
+    fn recolor_opaque(&mut self) {
+        let tf = &self.scene.tf;
+        for (c, s) in self
+            .scene
+            .opaque
+            .colors
+            .iter_mut()
+            .zip(&self.opaque_scalars)
+        {
+            if let Some(v) = *s {
+                *c = tf.color_at(v).map(|x| x as f32);
+            }
+        }
     }
 
     /// The transfer function the frames use now.
@@ -449,14 +499,15 @@ impl<'c> Session<'c> {
         &self.scene.tf
     }
 
-    /// Replaces the transfer function (every rank must pass the same one). Isosurfaces keep
-    /// the colours they were given at start.
+    /// Replaces the transfer function (every rank must pass the same one); isosurfaces and
+    /// surfaces coloured by the scalar take its colours.
     pub fn set_transfer_function(
         &mut self,
         tf: renderer::transfer::TransferFunction,
     ) -> Result<()> {
         tf.validate()?;
         self.scene.tf = tf;
+        self.recolor_opaque();
         self.scene.generation += 1;
         Ok(())
     }
@@ -507,6 +558,13 @@ impl<'c> Session<'c> {
             .unwrap_or(self.bounds);
         let coarse = crate::lod::coarse_piece(piece, kd_box, target_tets);
         self.coarse = (coarse.tets.len() < piece.tets.len()).then_some(coarse);
+        let made = match (&self.coarse, &self.coarse_backend) {
+            (Some(_), None) => crate::backends::create(&self.backend_name).map(Some),
+            _ => Ok(None),
+        };
+        if let Some(b) = phase(self.comm, made)? {
+            self.coarse_backend = Some(b);
+        }
         let mine = self.coarse.as_ref().unwrap_or(&self.scene.piece).tets.len();
         let mut n = [mine as u64];
         self.comm.allreduce_u64(&mut n, comm::ReduceOp::Sum)?;
@@ -559,7 +617,11 @@ impl<'c> Session<'c> {
             std::mem::swap(&mut self.scene.piece, c);
             self.scene.generation ^= COARSE_GENERATION;
         }
-        let result = self.backend.render(&self.scene, &view);
+        let backend = match (swapped, self.coarse_backend.as_mut()) {
+            (true, Some(b)) => b,
+            _ => &mut self.backend,
+        };
+        let result = backend.render(&self.scene, &view);
         if let (true, Some(c)) = (swapped, self.coarse.as_mut()) {
             std::mem::swap(&mut self.scene.piece, c);
             self.scene.generation ^= COARSE_GENERATION;
@@ -838,6 +900,49 @@ mod tests {
         );
         assert_eq!(full.1, reduced.1);
         (full.0, reduced.0, again.0, (half.1.w, half.1.h), tets)
+    }
+
+    #[test]
+    fn isosurfaces_take_the_colours_of_a_new_transfer_function() {
+        let argv = [
+            "tessera",
+            "render",
+            "synthetic:8",
+            "--size",
+            "16x16",
+            "--isosurface",
+            "0.5",
+        ];
+        let crate::cli::Cmd::Render { mesh, render } =
+            crate::cli::Cli::try_parse_from(argv).expect("args").command
+        else {
+            panic!("render arguments")
+        };
+        let run = comm::threads::run_ok(1, |c| {
+            let mut s = Session::prepare(c, &mesh, &render, None).expect("prepare");
+            let before = s.scene.opaque.colors.clone();
+            s.set_preset(3).expect("preset");
+            let want = s.transfer_function().color_at(0.5).map(|x| x as f32);
+            let after = s.scene.opaque.colors.clone();
+            let mut tf = s.transfer_function().clone();
+            tf.rescale(0.0, 0.25);
+            let edge = tf.color_at(0.5).map(|x| x as f32);
+            s.set_transfer_function(tf).expect("tf");
+            (before, want, after, edge, s.scene.opaque.colors.clone())
+        });
+        let (before, want, after, edge, last) = run.into_iter().next().expect("rank 0");
+        assert!(!after.is_empty(), "no isosurface at 0.5");
+        assert_ne!(
+            before[0], want,
+            "preset 3 colours 0.5 as the default map does"
+        );
+        assert!(
+            after.iter().all(|&c| c == want),
+            "{:?} vs {want:?}",
+            after[0]
+        );
+        assert!(last.iter().all(|&c| c == edge), "{:?} vs {edge:?}", last[0]);
+        assert_ne!(edge, want);
     }
 
     #[test]

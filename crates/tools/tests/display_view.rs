@@ -219,8 +219,10 @@ fn a_drag_shows_reduced_detail_then_full_quality_within_half_a_second() {
         skip_rows: 0,
     };
     let (base_r, full_r) = (region(&base), region(&full));
-    // One drag at t = 2 s; screenshots from the start, as fast as `import` goes.
-    let (out, seen) = view_while(&x, &dir, "at 2 drag left 20 0\nat 8 key q\n", |x| {
+    // One drag at t = 2 s, the button held until 2.5 s; screenshots from the start, as fast as
+    // `import` goes.
+    let script = "at 2 press left\nat 2 drag left 20 0\nat 2.5 release left\nat 8 key q\n";
+    let (out, seen) = view_while(&x, &dir, script, |x| {
         let t = Instant::now();
         let (mut seen_base, mut moved, mut reduced, mut done) = (false, None, false, None);
         while t.elapsed() < Duration::from_secs(7) && done.is_none() {
@@ -246,12 +248,67 @@ fn a_drag_shows_reduced_detail_then_full_quality_within_half_a_second() {
         panic!("the drag never reached full quality: {seen:?}");
     };
     assert!(seen.1, "no reduced-detail frame was seen while interacting");
-    // Full quality 0.5 s after the input, plus a frame and a screenshot's latency.
+    // Reduced while the button is down (0.5 s), full quality from the frame after the release:
+    // plus a frame and a screenshot's latency.
     let took = done.saturating_sub(moved);
     eprintln!("full quality {took:?} after the first moved frame");
     assert!(
         took < Duration::from_millis(1200),
         "full quality {took:?} after the first moved frame"
+    );
+}
+
+/// The `detail reduced|full: frame N started at S s, presented at T s` lines of a run:
+/// (reduced, T).
+fn detail_lines(stderr: &str) -> Vec<(bool, f64)> {
+    stderr
+        .lines()
+        .filter_map(|l| {
+            let (level, rest) = l.trim().strip_prefix("detail ")?.split_once(": frame ")?;
+            let (_, at) = rest.split_once(", presented at ")?;
+            let t: f64 = at.strip_suffix(" s")?.parse().ok()?;
+            Some((level == "reduced", t))
+        })
+        .collect()
+}
+
+#[test]
+fn the_release_gives_full_quality_at_once_and_a_drag_without_press_holds_briefly() {
+    let (_x, _g) = screen();
+    let dir = tmp("release");
+    let script = dir.join("s.txt");
+    std::fs::write(
+        &script,
+        "at 0 key h\nat 1 press left\nat 1 drag left 20 0\nat 2 release left\n\
+         at 3 drag left 20 0\nat 4.5 key q\n",
+    )
+    .expect("script");
+    let s = script.to_str().unwrap_or("");
+    let out = tessera(
+        &["view", "synthetic:8", "--size", "160x120", "--script", s],
+        60,
+    );
+    assert_ok(&out, "tessera view");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let lines = detail_lines(&stderr);
+    // The first frame, then each gesture: its first reduced frame and the full one after it.
+    let levels: Vec<bool> = lines.iter().map(|l| l.0).collect();
+    assert_eq!(levels, [false, true, false, true, false], "{stderr}");
+    let (pressed, released) = (lines[1].1, lines[2].1);
+    assert!(pressed >= 1.0, "reduced before the press: {lines:?}");
+    // Reduced while the button stays down without moving (the old fixed hold gave full quality
+    // at 1.5 s), full from the frame after the release (frames here take milliseconds).
+    assert!(
+        (2.0..2.4).contains(&released),
+        "full quality at {released} s after a release at 2 s"
+    );
+    // A drag without a press: reduced for the short hold, then full.
+    let hold = display::controller::INTERACTION_HOLD_S;
+    let (moved, full) = (lines[3].1, lines[4].1);
+    assert!(moved >= 3.0, "{lines:?}");
+    assert!(
+        full >= 3.0 + hold && full < 3.0 + hold + 0.4,
+        "full quality at {full} s after a drag at 3 s (hold {hold} s)"
     );
 }
 

@@ -366,7 +366,7 @@ const SECTIONS: [(&str, &str, &str, &[&str]); 9] = [
     ("render_breakdown", "Renderer breakdown", "Per-frame render (slowest rank) and composite times and bytes sent, from `tessera render --stats`.", &[]),
     ("accuracy", "Accuracy against the CPU reference", "800x800 RGBA8 images of the default backend against `--backend reference` (one ray per pixel, integrated to convergence), per data set and transfer function; goal: PSNR at least 40 dB and max channel error at most 8/255.", &[]),
     ("composite", "Compositing", "`composite_bench` under mpirun, over mode, RGBA32F; bytes beside (P-1)(1+1/P)Nb (and (P-1)Nb) times the active share; time beside the memory-traffic bound 5(P-1)Nb*share / (copy bandwidth of all ranks copying at once): the blend traffic 3(P-1)Nb plus one copy of the (P-1)Nb bytes that must leave their ranks; `+lz4` series on noisy (rendered-like) images, where lz4 never pays on one host.", &["composite.png"]),
-    ("display", "Interactive display", "`tessera display` under Xvfb on a 2x2 wall of 640x360 tiles, 4 ranks, a scripted drag with level of detail on; goal: at least 10 frames/s while interacting.", &[]),
+    ("display", "Interactive display", "`tessera display` under Xvfb on a 2x2 wall of 640x360 tiles, 4 ranks, a scripted drag with level of detail on; goals: at least 10 frames/s while interacting, and full quality within 0.5 s of the release (measured).", &[]),
     ("read", "Reading", "The reader in process (`read_rate`: parse + tetrahedralize, no process start), MB/s of file and tets/s; each MB/s beside the memory copy and flate2's zlib decompression, both measured in this run.", &[]),
 ];
 

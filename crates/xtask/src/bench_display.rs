@@ -1,14 +1,22 @@
 //! The interactive display case: `tessera display` on a 2×2 wall of 640×360 tiles, 4 ranks,
-//! under `xvfb-run`, driven by a scripted drag with level of detail on; frames/s while the
-//! drag lasts (goal: at least 10) and at full quality after it.
+//! under `xvfb-run`, driven by scripted drags with level of detail on; frames/s while a drag
+//! lasts (goal: at least 10) and at full quality after it, and the time from the end of each
+//! drag to full quality (goal: at most 0.5 s).
 //!
-//! The figures come from the controller's status line (key `h`), which `tessera display` prints
+//! Each drag is a `press left`, `drag left 4 0` every 50 ms and a `release left` at the time of
+//! the last move: one long drag, then a few short ones with still gaps between.
+//!
+//! The rates come from the controller's status line (key `h`), which `tessera display` prints
 //! to stderr about once a second as `frame N … lod on (interacting)|full`: each pair of
 //! consecutive lines in the same state gives one sample, frames between them over the time
-//! between their arrivals. The frame times the lines name give the time to full quality after
-//! the last input (the controller's 0.5 s hold, then the reduced frame in flight, then one full
-//! frame), and the job's CPU seconds (all ranks, from `/proc/self/stat`'s children times) go
-//! with the figures: the machine is shared, so wall-clock rates alone mislead.
+//! between their arrivals. The time to full quality is measured: with the status line on the
+//! controller also prints `detail full: frame N started at S s, presented at T s` for a
+//! full-quality frame of a new view, on the script's clock. For a release at script time `r`
+//! the first such frame with `S ≥ r` gives one sample `T − r`: the release waits for the poll
+//! at the start of the next frame, which then renders at full quality. A release with no such
+//! frame before the next release gives none (`measured` of `releases` in the case's params). The job's CPU seconds (all ranks, from `/proc/self/stat`'s
+//! children times) go with the figures: the machine is shared, so wall-clock rates alone
+//! mislead.
 
 use crate::bench::{bin_dir, stderr_gist, Case};
 use crate::bench_cases::attempt;
@@ -21,9 +29,19 @@ use std::time::Instant;
 /// Tile size and grid of the wall.
 const TILE: (u32, u32) = (640, 360);
 
-/// How long the controller keeps reduced detail after the last input (display's
-/// `INTERACTION_HOLD_S`).
-const HOLD_S: f64 = 0.5;
+/// Seconds between scripted drag steps.
+const STEP_S: f64 = 0.05;
+
+/// What the script does: one long drag from t = 1, then `short` drags of `short_s` with
+/// `gap_s` still before each, then `still_s` still before `q`.
+#[derive(Clone, Copy, Debug)]
+struct Plan {
+    long_s: f64,
+    short: usize,
+    short_s: f64,
+    gap_s: f64,
+    still_s: f64,
+}
 
 /// One status line: when it arrived (seconds since the start), its frame number, that frame's
 /// time and whether the frame was drawn with level of detail.
@@ -54,6 +72,40 @@ fn parse_status(line: &str, t: f64) -> Option<Status> {
     })
 }
 
+/// A full-quality frame of a new view: when it took its input and when it was presented, in
+/// seconds on the script's clock.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Full {
+    started: f64,
+    presented: f64,
+}
+
+/// Parses `detail full: frame N started at S s, presented at T s` (None for any other line,
+/// and for `detail reduced: …`).
+fn parse_full(line: &str) -> Option<Full> {
+    let rest = line.trim().strip_prefix("detail full: frame ")?;
+    let (_, times) = rest.split_once(" started at ")?;
+    let (s, p) = times.split_once(" s, presented at ")?;
+    Some(Full {
+        started: s.parse().ok()?,
+        presented: p.strip_suffix(" s")?.parse().ok()?,
+    })
+}
+
+/// For each release time, the first full-quality frame that took its input at or after it (and
+/// before the next release; a frame under way when a release comes shows the view before it):
+/// (seconds from the release to its start, seconds from the release to its presentation).
+fn latencies(releases: &[f64], full: &[Full]) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    for (k, &r) in releases.iter().enumerate() {
+        let next = releases.get(k + 1).copied().unwrap_or(f64::INFINITY);
+        if let Some(f) = full.iter().find(|f| f.started >= r && f.started < next) {
+            out.push((f.started - r, f.presented - r));
+        }
+    }
+    out
+}
+
 /// The frame times (ms) of the lines in state `lod`.
 fn frame_ms(lines: &[Status], lod: bool) -> Vec<f64> {
     lines
@@ -61,10 +113,6 @@ fn frame_ms(lines: &[Status], lod: bool) -> Vec<f64> {
         .filter(|s| s.lod == lod)
         .map(|s| s.frame_ms)
         .collect()
-}
-
-fn median(v: &[f64]) -> f64 {
-    crate::bench::Case::from_runs("", "", v.to_vec()).median
 }
 
 /// CPU seconds (user + system) of this process's waited-for children, from `/proc/self/stat`
@@ -116,32 +164,53 @@ fn wall_text() -> String {
     s
 }
 
-/// The script: status line on, `drag_s` seconds of a left drag (4 px every 50 ms) from t = 1,
-/// then `still_s` seconds without input, then q.
-fn script_text(drag_s: f64, still_s: f64) -> String {
-    let mut s = String::from("at 0 key h\n");
-    let steps = (drag_s / 0.05).round() as usize;
+/// Appends one drag from `t0`: press, a 4 px step every [`STEP_S`] for `secs`, and the
+/// release with the last step; returns the release time.
+fn drag(s: &mut String, t0: f64, secs: f64) -> f64 {
+    let steps = ((secs / STEP_S).round() as usize).max(1);
+    *s += &format!("at {t0:.2} press left\n");
     for k in 0..steps {
-        s += &format!("at {:.2} drag left 4 0\n", 1.0 + k as f64 * 0.05);
+        *s += &format!("at {:.2} drag left 4 0\n", t0 + k as f64 * STEP_S);
     }
-    s += &format!("at {:.2} key q\n", 1.0 + drag_s + still_s);
-    s
+    let release = t0 + (steps - 1) as f64 * STEP_S;
+    *s += &format!("at {release:.2} release left\n");
+    release
+}
+
+/// The script (status line on, then the drags of `plan`, then q) and its release times.
+fn script_text(plan: &Plan) -> (String, Vec<f64>) {
+    let mut s = String::from("at 0 key h\n");
+    let mut releases = vec![drag(&mut s, 1.0, plan.long_s)];
+    for _ in 0..plan.short {
+        let t0 = releases.last().copied().unwrap_or(1.0) + plan.gap_s;
+        releases.push(drag(&mut s, t0, plan.short_s));
+    }
+    let end = releases.last().copied().unwrap_or(1.0) + plan.still_s;
+    s += &format!("at {end:.2} key q\n");
+    // The times as the script file has them (two decimals).
+    let releases = releases
+        .iter()
+        .map(|r| (r * 100.0).round() / 100.0)
+        .collect();
+    (s, releases)
+}
+
+/// What one display job printed: status lines with their arrival times, the presentation
+/// times of full-quality frames after reduced ones, and the job's CPU seconds.
+struct Run {
+    lines: Vec<Status>,
+    full: Vec<Full>,
+    cpu_s: Option<f64>,
 }
 
 /// Runs the display job and collects its status lines with their arrival times, and the job's
 /// CPU seconds.
-fn run_display(
-    root: &Path,
-    mesh: &str,
-    drag_s: f64,
-    still_s: f64,
-) -> Result<(Vec<Status>, Option<f64>)> {
+fn run_display(root: &Path, mesh: &str, script_text: &str) -> Result<Run> {
     let tmp = root.join("bench/tmp");
     let wall = tmp.join("display-wall.toml");
     let script = tmp.join("display-script.txt");
     std::fs::write(&wall, wall_text()).with_context(|| format!("{}", wall.display()))?;
-    std::fs::write(&script, script_text(drag_s, still_s))
-        .with_context(|| format!("{}", script.display()))?;
+    std::fs::write(&script, script_text).with_context(|| format!("{}", script.display()))?;
     let bin = bin_dir(root).join("tessera");
     let screen = format!("-screen 0 {}x{}x24 -noreset", 2 * TILE.0, 2 * TILE.1);
     let mut cmd = std::process::Command::new("xvfb-run");
@@ -165,14 +234,16 @@ fn run_display(
     let mut child = cmd
         .spawn()
         .context("cannot start xvfb-run (apt-get install xvfb)")?;
-    let mut lines = Vec::new();
-    let mut other = Vec::new();
+    let (mut lines, mut full, mut other) = (Vec::new(), Vec::new(), Vec::new());
     if let Some(err) = child.stderr.take() {
         for line in BufReader::new(err).lines() {
             let line = line?;
-            match parse_status(&line, t0.elapsed().as_secs_f64()) {
-                Some(s) => lines.push(s),
-                None => other.push(line),
+            if let Some(s) = parse_status(&line, t0.elapsed().as_secs_f64()) {
+                lines.push(s);
+            } else if let Some(f) = parse_full(&line) {
+                full.push(f);
+            } else if !line.starts_with("detail ") {
+                other.push(line);
             }
         }
     }
@@ -184,24 +255,55 @@ fn run_display(
             stderr_gist(other.join("\n").as_bytes())
         );
     }
-    Ok((lines, cpu))
+    Ok(Run {
+        lines,
+        full,
+        cpu_s: cpu,
+    })
 }
 
-/// Frames/s of `tessera display` on synthetic:40 (quick: synthetic:16), interacting and still.
+/// Frames/s of `tessera display` on synthetic:40 (quick: synthetic:16), interacting and still,
+/// and the time from each drag's release to full quality.
 pub fn display(root: &Path, quick: bool, out: &mut Vec<Case>) {
-    let (mesh, drag_s, still_s) = if quick {
-        ("synthetic:16", 4.0, 3.0)
+    let (mesh, plan) = if quick {
+        let p = Plan {
+            long_s: 3.0,
+            short: 1,
+            short_s: 1.0,
+            gap_s: 1.5,
+            still_s: 2.5,
+        };
+        ("synthetic:16", p)
     } else {
-        ("synthetic:40", 10.0, 9.0)
+        let p = Plan {
+            long_s: 10.0,
+            short: 4,
+            short_s: 1.0,
+            gap_s: 2.5,
+            still_s: 7.0,
+        };
+        ("synthetic:40", p)
     };
     let name = format!("display {mesh} 2x2 wall of 640x360 P=4");
     attempt(out, "display", &name, || {
-        let (lines, cpu_s) = run_display(root, mesh, drag_s, still_s)?;
+        let (text, releases) = script_text(&plan);
+        let Run { lines, full, cpu_s } = run_display(root, mesh, &text)?;
         let moving = fps_samples(&lines, true);
         let still = fps_samples(&lines, false);
         if moving.is_empty() {
             bail!("no status lines while interacting ({} lines)", lines.len());
         }
+        let to_full = latencies(&releases, &full);
+        if to_full.is_empty() {
+            bail!("no full-quality frame after any of the releases at {releases:?}: {full:?}");
+        }
+        let measured = to_full.len();
+        let (to_start, to_full): (Vec<f64>, Vec<f64>) = to_full.into_iter().unzip();
+        let first_full: Vec<f64> = to_start
+            .iter()
+            .zip(&to_full)
+            .map(|(s, p)| (p - s) * 1e3)
+            .collect();
         let frames = lines.last().map_or(0, |s| s.frame);
         let param = |c: Case| {
             let c = c
@@ -232,22 +334,36 @@ pub fn display(root: &Path, quick: bool, out: &mut Vec<Case>) {
         cases.push(param(Case::from_runs(
             format!("{name}, frame time dragging (LOD)"),
             "ms",
-            moving_ms.clone(),
+            moving_ms,
         )));
         if !still_ms.is_empty() {
             cases.push(param(Case::from_runs(
                 format!("{name}, frame time still (full quality)"),
                 "ms",
-                still_ms.clone(),
-            )));
-            // The hold, the reduced frame under way when it ends, then one full frame.
-            let to_full = HOLD_S + (median(&moving_ms) + median(&still_ms)) / 1e3;
-            cases.push(param(Case::from_runs(
-                format!("{name}, full quality after the last input (hold + frames)"),
-                "s",
-                vec![to_full],
+                still_ms,
             )));
         }
+        cases.push(
+            param(Case::from_runs(
+                format!("{name}, full quality after the release (measured)"),
+                "s",
+                to_full,
+            ))
+            .param("releases", releases.len())
+            .param("measured", measured)
+            .with_reference(0.5, "goal of issue 9"),
+        );
+        // Its two parts: the wait for the frame under way at the release, then the full frame.
+        cases.push(param(Case::from_runs(
+            format!("{name}, release to the full frame's start"),
+            "s",
+            to_start,
+        )));
+        cases.push(param(Case::from_runs(
+            format!("{name}, frame time of the first full frame after a release"),
+            "ms",
+            first_full,
+        )));
         Ok(cases)
     });
 }
@@ -292,7 +408,6 @@ mod tests {
         assert_eq!(fps_samples(&lines, true), vec![12.0, 12.0]);
         assert_eq!(fps_samples(&lines, false), vec![3.0]);
         assert_eq!(frame_ms(&lines, false), vec![85.0; 3]);
-        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
     }
 
     #[test]
@@ -309,15 +424,67 @@ mod tests {
     }
 
     #[test]
-    fn script_drags_for_the_given_time_then_quits() {
-        let s = script_text(1.0, 2.0);
+    fn script_presses_drags_and_releases_then_quits() {
+        let plan = Plan {
+            long_s: 1.0,
+            short: 1,
+            short_s: 0.5,
+            gap_s: 1.5,
+            still_s: 2.0,
+        };
+        let (s, releases) = script_text(&plan);
         let lines: Vec<&str> = s.lines().collect();
-        assert_eq!(lines.len(), 1 + 20 + 1);
+        // key h; press, 20 steps, release; press, 10 steps, release; q.
+        assert_eq!(lines.len(), 1 + 22 + 12 + 1);
         assert_eq!(lines[0], "at 0 key h");
-        assert_eq!(lines[1], "at 1.00 drag left 4 0");
-        assert_eq!(lines[20], "at 1.95 drag left 4 0");
-        assert_eq!(lines[21], "at 4.00 key q");
+        assert_eq!(lines[1], "at 1.00 press left");
+        assert_eq!(lines[2], "at 1.00 drag left 4 0");
+        assert_eq!(lines[21], "at 1.95 drag left 4 0");
+        assert_eq!(lines[22], "at 1.95 release left");
+        assert_eq!(lines[23], "at 3.45 press left");
+        assert_eq!(lines[34], "at 3.90 release left");
+        assert_eq!(lines[35], "at 5.90 key q");
+        assert_eq!(releases, vec![1.95, 3.9]);
         assert_eq!(wall_text().matches("[[tile]]").count(), 4);
         assert!(wall_text().contains("viewport = [640, 360, 640, 360]"));
+    }
+
+    #[test]
+    fn full_frames_after_each_release_give_the_latency() {
+        assert_eq!(
+            parse_full("detail full: frame 120 started at 11.900 s, presented at 12.346 s"),
+            Some(Full {
+                started: 11.9,
+                presented: 12.346
+            })
+        );
+        assert_eq!(
+            parse_full("detail reduced: frame 7 started at 0.950 s, presented at 1.000 s"),
+            None
+        );
+        assert_eq!(
+            parse_full("detail full: frame 1 started at 1 s, presented at x s"),
+            None
+        );
+        let f = |started, presented| Full { started, presented };
+        // The first frame; one after the first release; one that started before the second
+        // release (the view before it) and one after; none that started between the third
+        // release and the fourth.
+        let full = [
+            f(0.0, 0.2),
+            f(2.1, 2.4),
+            f(4.5, 5.2),
+            f(5.1, 5.6),
+            f(9.5, 9.9),
+        ];
+        let got = latencies(&[2.0, 5.0, 7.0, 9.0], &full);
+        assert_eq!(got.len(), 3);
+        let want = [(0.1, 0.4), (0.1, 0.6), (0.5, 0.9)];
+        for (g, w) in got.iter().zip(want) {
+            assert!(
+                (g.0 - w.0).abs() < 1e-9 && (g.1 - w.1).abs() < 1e-9,
+                "{got:?}"
+            );
+        }
     }
 }
