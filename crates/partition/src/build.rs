@@ -5,14 +5,16 @@
 //! side gets ⌊n·⌊k/2⌋/k⌋ of its n cells (k = leaves below it), which gives every leaf ⌊N/P⌋ or
 //! ⌈N/P⌉ cells and one convex box for any P. The cut goes through the gap between the largest
 //! centroid coordinate below and the smallest above; every plane there splits the cells alike,
-//! so the one whose clipping adds the fewest tets is taken (a plane just outside a layer of
-//! vertices splits its cells 1 + 3, one through the middle of a slab 2 + 2). When the split
+//! so the one whose clipping adds the fewest tets is taken, among planes spread over the gap and
+//! at and between the corner coordinates inside it (a plane through a layer of vertices may cut
+//! nothing, one through the middle of a slab splits its cells 2 + 2). When the split
 //! rank falls inside a run of equal coordinates the cut lies on that value and the equal cells
 //! are divided by global cell index (a second selection over their ids), so the count split
 //! stays exact.
 
+use crate::candidates::{self, evaluate, Ask};
 use crate::dselect::{select_all, DistSel};
-use crate::fewest::{added_tets, fewest_crossing_cuts, Choice, Want};
+use crate::fewest::{fewest_crossing_cuts, Choice, Want};
 use crate::select::{f64_key, key_f64};
 use crate::tree::{split_box, KdTree, Node};
 use crate::CutRule;
@@ -197,13 +199,13 @@ fn goes_below(cut: &Cut, x: f64, gid: u64) -> bool {
     k < cut.key || (k == cut.key && gid < cut.id_limit)
 }
 
-/// Planes tried across each gap between the two middle centroids, ends included.
+/// Planes tried across each gap between the two middle centroids, ends included, besides the
+/// ranks' proposals at corner coordinates there.
 const GAP_CANDIDATES: usize = 33;
 
 /// For every count-split cut whose two middle centroids differ (`a < b`), the plane in
 /// `[a, b]` whose clipping adds the fewest tets (any of them splits the cells alike); the
-/// middle wins ties. `None` where there is no gap. One pass over the cells near each gap and
-/// one `allreduce`. Collective.
+/// middle wins ties. `None` where there is no gap. Collective.
 fn planes_in_gaps(
     comm: &dyn Communicator,
     cells: &dyn Cells,
@@ -211,49 +213,66 @@ fn planes_in_gaps(
     halves: &[(Vec<u32>, Vec<u32>)],
     gaps: &[f64],
 ) -> Result<Vec<Option<f64>>, CommError> {
-    let m = GAP_CANDIDATES;
-    let reach = cells.reach();
     let gap = |j: usize| (gaps[2 * j], -gaps[2 * j + 1]);
     let open = |j: usize| {
         let (a, b) = gap(j);
         cuts[j].plane.is_none() && a.is_finite() && b.is_finite() && a < b
     };
-    let planes = |j: usize| {
-        let (a, b) = gap(j);
-        (0..m)
-            .map(|i| a + (b - a) * i as f64 / (m - 1) as f64)
-            .collect::<Vec<f64>>()
-    };
-    let mut added = vec![0u64; m * cuts.len()];
-    for (j, (cut, (lower, upper))) in cuts.iter().zip(halves).enumerate() {
-        if !open(j) {
-            continue;
-        }
-        let ps = planes(j);
-        let (a, b) = gap(j);
-        let (lo, hi) = (a - reach[cut.axis], b + reach[cut.axis]);
-        let mut diff = vec![0i64; m + 1];
-        for &c in lower.iter().chain(upper) {
-            let x = cells.centroid(c)[cut.axis];
-            if lo <= x && x <= hi {
-                added_tets(&ps, cells.corners(c).map(|p| p[cut.axis]), &mut diff);
+    // The cells that may reach a gap, on either side of it.
+    let reach = cells.reach();
+    let near: Vec<Vec<u32>> = (0..cuts.len())
+        .map(|j| {
+            if !open(j) {
+                return Vec::new();
             }
-        }
-        let mut run = 0i64;
-        for (slot, d) in added[m * j..m * (j + 1)].iter_mut().zip(&diff) {
-            run += d;
-            *slot = run.max(0) as u64;
-        }
+            let (a, b) = gap(j);
+            let axis = cuts[j].axis;
+            let (lower, upper) = &halves[j];
+            lower
+                .iter()
+                .chain(upper)
+                .copied()
+                .filter(|&c| {
+                    let x = cells.centroid(c)[axis];
+                    a - reach[axis] <= x && x <= b + reach[axis]
+                })
+                .collect()
+        })
+        .collect();
+    let asks: Vec<Ask<'_>> = (0..cuts.len())
+        .map(|j| Ask {
+            cells: &near[j],
+            below_far: 0,
+            n_local: near[j].len(),
+            axis: cuts[j].axis,
+            window: gap(j),
+            even: if open(j) { GAP_CANDIDATES } else { 0 },
+            split: None,
+        })
+        .collect();
+    let planes = candidates::gather(comm, cells, &asks)?;
+    let mut added = Vec::new();
+    for (j, ps) in planes.iter().enumerate() {
+        added.extend(evaluate(cells, &near[j], cuts[j].axis, ps, reach).0);
     }
     comm.allreduce_u64(&mut added, ReduceOp::Sum)?;
-    Ok((0..cuts.len())
-        .map(|j| {
-            open(j).then(|| {
-                let h = &added[m * j..m * (j + 1)];
-                let best = (0..m)
-                    .min_by_key(|&i| (h[i], i.abs_diff(m / 2)))
-                    .unwrap_or(m / 2);
-                planes(j)[best]
+    let mut at = 0;
+    Ok(planes
+        .iter()
+        .enumerate()
+        .map(|(j, ps)| {
+            let h = &added[at..at + ps.len()];
+            at += ps.len();
+            let (a, b) = gap(j);
+            let mid = a + (b - a) * 0.5;
+            (open(j) && !ps.is_empty()).then(|| {
+                let best = (0..ps.len())
+                    .min_by(|&x, &y| {
+                        h[x].cmp(&h[y])
+                            .then((ps[x] - mid).abs().total_cmp(&(ps[y] - mid).abs()))
+                    })
+                    .unwrap_or(0);
+                ps[best]
             })
         })
         .collect())

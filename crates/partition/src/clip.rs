@@ -1,18 +1,24 @@
 //! Clipping of simplices (tets, triangles, segments) by axis planes, and routing them down the
 //! kd-tree so that every piece lands in exactly one leaf box.
 //!
-//! A tet cut by one plane becomes 1+3 or 3+3 tets, or 1+1 / 1+2 when vertices lie on the plane;
-//! a triangle 1+2 or 1+1; a segment 1+1. A vertex counts as on the plane when it is within
-//! [`SNAP_REL`] of the piece's extent across the plane, so no piece thinner than that appears.
-//! Vertices are never moved: the pieces tile the input cell exactly (volume is conserved to
-//! rounding) and stick out of their box by at most that tolerance. Prisms and pyramids are split
-//! by the minimum-vertex rule (each quad's diagonal goes through its smallest vertex, ordered by
-//! position), so neighbouring cells split a shared face the same way. Every vertex carries its
-//! barycentric weights in the input cell, so any point data is interpolated exactly as linear
-//! interpolation along the cut edges gives it.
+//! A straddling tet goes down the tree as one convex polyhedron ([`poly`]): each plane cuts the
+//! polyhedron, and only the piece that reaches a leaf is split into tets. One plane thus gives 1+3
+//! or 3+3 tets, or 1+1 / 1+2 when vertices lie on the plane, and a cell cut by several planes
+//! typically fewer than clipping the tets of each cut again. A triangle is cut 1+2 or 1+1, a
+//! segment 1+1. A vertex counts as on the plane when it is within [`SNAP_REL`] of the piece's
+//! extent across the plane, so no piece thinner than that appears. Vertices are never moved: the
+//! pieces tile the input cell exactly (volume is conserved to rounding) and stick out of their box
+//! by at most that tolerance. Faces are split by the minimum-vertex rule (a fan from the smallest
+//! vertex, ordered by position, so each quad's diagonal goes through it), so neighbouring cells
+//! split a shared face the same way. Every vertex carries its barycentric weights in the input
+//! cell, so any point data is interpolated exactly as linear interpolation along the cut edges
+//! gives it.
+
+mod poly;
 
 use crate::tree::{KdTree, Node};
 use geom::DVec3;
+use poly::{Poly, PolyClipper};
 
 /// Relative tolerance for "on the plane": a fraction of a piece's extent across the plane.
 pub const SNAP_REL: f64 = 1e-7;
@@ -131,8 +137,10 @@ pub(crate) struct Halves {
     pub upper: Vec<Vert>,
 }
 
-/// Clips `piece` (2, 3 or 4 vertices) by `p[axis] = value`, appending to `out`.
+/// Clips `piece` (a triangle or a segment; tets go through [`poly`] as polyhedra) by
+/// `p[axis] = value`, appending to `out`.
 pub(crate) fn clip(piece: &[Vert], axis: usize, value: f64, cutter: &mut Cutter, out: &mut Halves) {
+    debug_assert!(piece.len() < 4, "tets are clipped as polyhedra");
     let s = sides(piece, axis, value);
     let s = &s[..piece.len()];
     match reaches(s) {
@@ -152,59 +160,11 @@ pub(crate) fn clip(piece: &[Vert], axis: usize, value: f64, cutter: &mut Cutter,
     }
     let mut c = |a: &Vert, b: &Vert| cutter.cut(a, b, axis, value);
     match piece.len() {
-        4 => clip_tet(&m, &p, &z, &mut c, out),
         3 => clip_tri(&m, &p, &z, &mut c, out),
         _ => {
             let x = c(&m[0], &p[0]);
             out.lower.extend([m[0], x]);
             out.upper.extend([x, p[0]]);
-        }
-    }
-}
-
-fn clip_tet(
-    m: &[Vert],
-    p: &[Vert],
-    z: &[Vert],
-    c: &mut impl FnMut(&Vert, &Vert) -> Vert,
-    out: &mut Halves,
-) {
-    match (m.len(), p.len()) {
-        (1, 3) => {
-            let x = [c(&m[0], &p[0]), c(&m[0], &p[1]), c(&m[0], &p[2])];
-            out.lower.extend([m[0], x[0], x[1], x[2]]);
-            prism([p[0], p[1], p[2]], x, &mut out.upper);
-        }
-        (3, 1) => {
-            let x = [c(&m[0], &p[0]), c(&m[1], &p[0]), c(&m[2], &p[0])];
-            out.upper.extend([p[0], x[0], x[1], x[2]]);
-            prism([m[0], m[1], m[2]], x, &mut out.lower);
-        }
-        (2, 2) => {
-            let x00 = c(&m[0], &p[0]);
-            let x01 = c(&m[0], &p[1]);
-            let x10 = c(&m[1], &p[0]);
-            let x11 = c(&m[1], &p[1]);
-            prism([m[0], x00, x01], [m[1], x10, x11], &mut out.lower);
-            prism([p[0], x00, x10], [p[1], x01, x11], &mut out.upper);
-        }
-        (1, 1) => {
-            let x = c(&m[0], &p[0]);
-            out.lower.extend([m[0], z[0], z[1], x]);
-            out.upper.extend([p[0], z[0], z[1], x]);
-        }
-        (1, 2) => {
-            let x0 = c(&m[0], &p[0]);
-            let x1 = c(&m[0], &p[1]);
-            out.lower.extend([m[0], z[0], x0, x1]);
-            pyramid([p[0], p[1], x1, x0], z[0], &mut out.upper);
-        }
-        _ => {
-            // (2, 1)
-            let x0 = c(&m[0], &p[0]);
-            let x1 = c(&m[1], &p[0]);
-            out.upper.extend([p[0], z[0], x0, x1]);
-            pyramid([m[0], m[1], x1, x0], z[0], &mut out.lower);
         }
     }
 }
@@ -263,33 +223,6 @@ fn quad(q: [Vert; 4], out: &mut Vec<Vert>) {
     }
 }
 
-/// A pyramid (cyclic quad base, apex) as two tets.
-fn pyramid(q: [Vert; 4], apex: Vert, out: &mut Vec<Vert>) {
-    if argmin(&q).is_multiple_of(2) {
-        out.extend([apex, q[0], q[1], q[2], apex, q[0], q[2], q[3]]);
-    } else {
-        out.extend([apex, q[1], q[2], q[3], apex, q[1], q[3], q[0]]);
-    }
-}
-
-/// A prism with triangles `a`, `b` and lateral edges `a[i]`–`b[i]` as three tets.
-fn prism(a: [Vert; 3], b: [Vert; 3], out: &mut Vec<Vert>) {
-    let all = [a[0], a[1], a[2], b[0], b[1], b[2]];
-    let k = argmin(&all);
-    let (a, b) = if k < 3 { (a, b) } else { (b, a) };
-    let r = k % 3;
-    let a = [a[r], a[(r + 1) % 3], a[(r + 2) % 3]];
-    let b = [b[r], b[(r + 1) % 3], b[(r + 2) % 3]];
-    out.extend([a[0], b[0], b[1], b[2]]);
-    let lo12 = if vless(&a[1], &b[2]) { a[1] } else { b[2] };
-    let lo21 = if vless(&a[2], &b[1]) { a[2] } else { b[1] };
-    if vless(&lo12, &lo21) {
-        out.extend([a[0], a[1], a[2], b[2], a[0], a[1], b[2], b[1]]);
-    } else {
-        out.extend([a[0], a[1], a[2], b[1], a[0], a[2], b[2], b[1]]);
-    }
-}
-
 /// Signed volume ×6 of a tet.
 fn vol6(v: &[Vert]) -> f64 {
     (v[1].pos - v[0].pos)
@@ -302,6 +235,8 @@ fn vol6(v: &[Vert]) -> f64 {
 pub(crate) struct Router<'t> {
     tree: &'t KdTree,
     cutter: Cutter,
+    /// The cell being clipped as a polyhedron.
+    poly: PolyClipper,
 }
 
 impl<'t> Router<'t> {
@@ -309,6 +244,7 @@ impl<'t> Router<'t> {
         Router {
             tree,
             cutter: Cutter::default(),
+            poly: PolyClipper::default(),
         }
     }
 
@@ -350,6 +286,10 @@ impl<'t> Router<'t> {
         }
         self.cutter.reset(n);
         let reference = orientation(cell);
+        if n == 4 {
+            self.route_poly(node, cell, &reference, &mut sink);
+            return true;
+        }
         let mut stack = vec![(node, cell.to_vec())];
         while let Some((node, pieces)) = stack.pop() {
             match self.tree.nodes()[node] {
@@ -381,6 +321,42 @@ impl<'t> Router<'t> {
             }
         }
         true
+    }
+
+    /// Routes a straddling tet from `node` down as one convex polyhedron, split into tets only
+    /// at the leaves it reaches.
+    fn route_poly(
+        &mut self,
+        node: usize,
+        cell: &[Vert],
+        reference: &Orientation,
+        sink: &mut impl FnMut(usize, &[Vert]),
+    ) {
+        self.poly.reset(cell);
+        let mut stack = vec![(node, Poly::tet())];
+        while let Some((node, poly)) = stack.pop() {
+            match self.tree.nodes()[node] {
+                Node::Leaf(l) => self.poly.tetrahedralize(&poly, |mut t| {
+                    orient(&mut t, reference);
+                    sink(l, &t);
+                }),
+                Node::Split {
+                    axis,
+                    value,
+                    left,
+                    right,
+                } => {
+                    self.cutter.node = node;
+                    let (lower, upper) = self.poly.clip(poly, axis, value, &mut self.cutter);
+                    if let Some(u) = upper {
+                        stack.push((right, u));
+                    }
+                    if let Some(l) = lower {
+                        stack.push((left, l));
+                    }
+                }
+            }
+        }
     }
 }
 

@@ -3,23 +3,26 @@
 //! the one whose clipping adds the fewest tets.
 //!
 //! The cost of a plane is the tets its clipping adds (3 for a cell it splits 1 + 3, 5 for
-//! 2 + 2): a plane near a layer of vertices splits most cells 1 + 3, one between layers 2 + 2,
-//! for the same number of cells crossed. The median's own cut is a candidate too, so the rule
-//! never adds more at a level than the median would.
+//! 2 + 2, 1 or 2 where corners lie on it): a plane through a layer of vertices may cut nothing,
+//! one between layers splits its cells 2 + 2. The median's own cut is a candidate too, so the
+//! rule never adds more at a level than the median would.
 //!
-//! Passes over the region's cells, each followed by one `allreduce` for all regions of a level:
+//! Passes over the region's cells, each followed by one collective for all regions of a level:
 //! two centroid histograms per axis (the whole range, then the window found there) locate the
-//! planes whose split is near the target; then, for [`CANDIDATES`] planes per axis spread over
-//! that window, every rank sums the tets each plane adds and counts the centroids below it.
-//! The counts are exact, so the balance constraint is checked exactly on the chosen plane.
+//! planes whose split is near the target; then the candidates there ([`CANDIDATES`] spread
+//! evenly, and every rank's cheapest planes at and between corner coordinates, see
+//! [`crate::candidates`]) are gathered, and every rank sums the tets each adds and counts the
+//! centroids below it. The counts are exact, so the balance constraint is checked exactly on
+//! the chosen plane.
 
 use crate::build::Cells;
+use crate::candidates::{self, evaluate, Ask};
 use comm::{CommError, Communicator, ReduceOp};
 use geom::Aabb;
 
 /// Centroid histogram bins per axis (pass one).
 const BINS: usize = 1024;
-/// Candidate planes per axis (pass two).
+/// Planes spread evenly over each axis's window (pass two), besides the ranks' proposals.
 pub(crate) const CANDIDATES: usize = 192;
 /// The split may move this fraction of the region's cells away from the median's.
 pub(crate) const BALANCE_SLACK: f64 = 0.02;
@@ -59,124 +62,97 @@ pub(crate) fn fewest_crossing_cuts(
     for _ in 0..2 {
         windows = refine(comm, cells, wants, &windows)?;
     }
-    let m = CANDIDATES;
-    // Per region and axis: crossings at each candidate, then centroids below each.
-    // Per axis: tets added at each candidate, then centroids below it; the last slot is the
-    // tets the median's cut adds.
-    let stride = 3 * 2 * m + 1;
-    let mut hist = vec![0u64; stride * wants.len()];
-    let mut planes = vec![[[0.0f64; CANDIDATES]; 3]; wants.len()];
-    for (j, w) in wants.iter().enumerate() {
-        for a in 0..3 {
-            let (lo, hi) = windows[j][a];
-            for (i, p) in planes[j][a].iter_mut().enumerate() {
-                *p = lo + (hi - lo) * (i as f64 + 0.5) / m as f64;
-            }
-        }
-        let h = &mut hist[stride * j..stride * (j + 1)];
-        let mut cross_diff = vec![[0i64; CANDIDATES + 1]; 3];
-        let mut below_hist = vec![[0u64; CANDIDATES + 1]; 3];
-        let reach = cells.reach();
-        for &c in w.cells {
-            let x = cells.centroid(c);
-            // Corners are read only for cells that may reach a candidate plane.
-            let near =
-                |a: usize, (lo, hi): (f64, f64)| lo - reach[a] <= x[a] && x[a] <= hi + reach[a];
-            let median_near = w.median.is_some_and(|(a, p)| near(a, (p, p)));
-            let any_near = (0..3).any(|a| near(a, windows[j][a]));
-            let corners = (any_near || median_near).then(|| cells.corners(c));
-            for a in 0..3 {
-                let ps = &planes[j][a];
-                if let Some(corners) = corners.filter(|_| near(a, windows[j][a])) {
-                    added_tets(ps, corners.map(|p| p[a]), &mut cross_diff[a]);
+    // Per region and axis, the local cells that may reach the window (none on a flat axis),
+    // and how many lie wholly below it.
+    let reach = cells.reach();
+    let mut near = Vec::with_capacity(3 * wants.len());
+    for (w, win) in wants.iter().zip(&windows) {
+        for (axis, &(lo, hi)) in win.iter().enumerate() {
+            let (mut list, mut below_far) = (Vec::new(), 0u64);
+            if w.cbox.max[axis] > w.cbox.min[axis] {
+                for &c in w.cells {
+                    let x = cells.centroid(c)[axis];
+                    if x < lo - reach[axis] {
+                        below_far += 1;
+                    } else if x <= hi + reach[axis] {
+                        list.push(c);
+                    }
                 }
-                // The centroid is below every plane after it.
-                let (lo, hi) = windows[j][a];
-                let after = if x[a] < lo {
-                    0
-                } else if x[a] > hi {
-                    m
-                } else {
-                    ps.partition_point(|&p| p <= x[a])
-                };
-                below_hist[a][after] += 1;
             }
-            if let (Some((a, p)), Some(corners), true) = (w.median, corners, median_near) {
-                let mut v = corners.map(|q| q[a]);
-                v.sort_unstable_by(f64::total_cmp);
-                h[stride - 1] += match p {
-                    p if p <= v[0] || p >= v[3] => 0,
-                    p if p < v[1] || p > v[2] => 3,
-                    _ => 5,
-                };
-            }
-        }
-        for a in 0..3 {
-            let (mut run, mut acc) = (0i64, 0u64);
-            for i in 0..m {
-                run += cross_diff[a][i];
-                acc += below_hist[a][i];
-                h[(2 * a) * m + i] = run.max(0) as u64;
-                h[(2 * a + 1) * m + i] = acc;
-            }
+            near.push((list, below_far));
         }
     }
-    comm.allreduce_u64(&mut hist, ReduceOp::Sum)?;
-    Ok(wants
+    let asks: Vec<Ask<'_>> = near
         .iter()
         .enumerate()
-        .map(|(j, w)| {
-            if w.n == 0 {
-                return None;
+        .map(|(k, (list, below_far))| {
+            let (w, axis) = (&wants[k / 3], k % 3);
+            let flat = w.cbox.max[axis] <= w.cbox.min[axis];
+            Ask {
+                cells: list,
+                below_far: *below_far,
+                n_local: w.cells.len(),
+                axis,
+                window: windows[k / 3][axis],
+                even: if flat { 0 } else { CANDIDATES },
+                split: Some((w.n, w.below)),
             }
-            let h = &hist[stride * j..stride * (j + 1)];
-            let slack = (BALANCE_SLACK * w.n as f64).max(1.0);
-            let mut best: Option<(u64, u64, usize, usize)> = None;
-            let mut closest: Option<(u64, usize, usize)> = None;
-            for a in 0..3 {
-                if w.cbox.max[a] <= w.cbox.min[a] {
-                    continue;
+        })
+        .collect();
+    let planes = candidates::gather(comm, cells, &asks)?;
+    // Per region and axis: tets added at each candidate, then centroids below it; per region
+    // last, the tets the median's cut adds.
+    let mut hist = Vec::new();
+    for (j, w) in wants.iter().enumerate() {
+        for axis in 0..3 {
+            let k = 3 * j + axis;
+            let (list, below_far) = &near[k];
+            let (added, below) = evaluate(cells, list, axis, &planes[k], reach);
+            hist.extend(added);
+            hist.extend(below.into_iter().map(|b| b + below_far));
+        }
+        hist.push(match w.median {
+            Some((axis, p)) => evaluate(cells, w.cells, axis, &[p], reach).0[0],
+            None => 0,
+        });
+    }
+    comm.allreduce_u64(&mut hist, ReduceOp::Sum)?;
+    let mut at = 0usize;
+    let mut chosen = Vec::with_capacity(wants.len());
+    for (j, w) in wants.iter().enumerate() {
+        let mut best: Option<(u64, u64, usize, f64)> = None;
+        let mut closest: Option<(u64, usize, f64)> = None;
+        let slack = (BALANCE_SLACK * w.n as f64).max(1.0);
+        for axis in 0..3 {
+            let ps = &planes[3 * j + axis];
+            let m = ps.len();
+            let (added, below) = (&hist[at..at + m], &hist[at + m..at + 2 * m]);
+            at += 2 * m;
+            for (i, &p) in ps.iter().enumerate() {
+                let off = below[i].abs_diff(w.below);
+                if closest.is_none_or(|c| off < c.0) {
+                    closest = Some((off, axis, p));
                 }
-                for i in 0..m {
-                    let (added, below) = (h[(2 * a) * m + i], h[(2 * a + 1) * m + i]);
-                    let off = below.abs_diff(w.below);
-                    if closest.is_none_or(|c| off < c.0) {
-                        closest = Some((off, a, i));
-                    }
-                    if off as f64 <= slack && best.is_none_or(|b| (added, off) < (b.0, b.1)) {
-                        best = Some((added, off, a, i));
-                    }
+                if off as f64 <= slack && best.is_none_or(|b| (added[i], off) < (b.0, b.1)) {
+                    best = Some((added[i], off, axis, p));
                 }
             }
-            if w.median.is_some() && best.is_none_or(|b| h[stride - 1] <= b.0) {
-                return Some(Choice::Median);
-            }
+        }
+        let median_cost = hist[at];
+        at += 1;
+        chosen.push(if w.n == 0 {
+            None
+        } else if w.median.is_some() && best.is_none_or(|b| median_cost <= b.0) {
+            Some(Choice::Median)
+        } else {
             Some(match (best, closest) {
-                (Some((_, _, a, i)), _) | (None, Some((_, a, i))) => {
-                    Choice::Plane(a, planes[j][a][i])
-                }
+                (Some((_, _, a, p)), _) | (None, Some((_, a, p))) => Choice::Plane(a, p),
                 // Every centroid is the same point: the split goes through it.
                 (None, None) => Choice::Plane(0, w.cbox.min.x),
             })
-        })
-        .collect())
-}
-
-/// Adds to the difference array `diff` (one longer than `planes`, which are ascending) the
-/// tets each plane's clipping adds to a tet whose corners have coordinates `v` along the
-/// planes' axis: 3 for a plane strictly between its first two or last two corners (a 1 + 3
-/// split), 5 between the middle two (2 + 2).
-pub(crate) fn added_tets(planes: &[f64], mut v: [f64; 4], diff: &mut [i64]) {
-    v.sort_unstable_by(f64::total_cmp);
-    let after = |t: f64| planes.partition_point(|&p| p <= t);
-    let from = |t: f64| planes.partition_point(|&p| p < t);
-    for (lo, hi, added) in [(v[0], v[1], 3), (v[1], v[2], 5), (v[2], v[3], 3)] {
-        let (i, j) = (after(lo), from(hi));
-        if i < j {
-            diff[i] += added;
-            diff[j] -= added;
-        }
+        });
     }
+    Ok(chosen)
 }
 
 /// Per region and axis, the part of `within` whose planes split within the slack, from a
@@ -241,27 +217,4 @@ fn refine(
             out
         })
         .collect())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::added_tets;
-
-    #[test]
-    fn tets_added_by_each_plane() {
-        // Corners at 0, 1, 2, 3 (given out of order): planes outside add nothing, planes on a
-        // corner nothing by this count, 1 + 3 splits 3 and the 2 + 2 split 5.
-        let planes = [-1.0, 0.0, 0.5, 1.0, 1.5, 2.5, 3.0, 3.5];
-        let mut diff = vec![0i64; planes.len() + 1];
-        added_tets(&planes, [2.0, 0.0, 3.0, 1.0], &mut diff);
-        let mut run = 0;
-        let added: Vec<i64> = diff[..planes.len()]
-            .iter()
-            .map(|d| {
-                run += d;
-                run
-            })
-            .collect();
-        assert_eq!(added, [0, 0, 3, 0, 5, 3, 0, 0]);
-    }
 }

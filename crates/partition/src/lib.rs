@@ -14,6 +14,7 @@
 //! rank returns the same error instead of some ranks hanging.
 
 mod build;
+mod candidates;
 pub mod clip;
 mod dselect;
 mod exchange;

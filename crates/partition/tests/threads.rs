@@ -74,9 +74,16 @@ fn thread_ranks_1_to_17() {
 #[test]
 fn axis_aligned_grid_and_random_tets() {
     // Equal centroid coordinates in long runs: the split must stay exact.
+    // Planes between the runs lie on layers of vertices: the cheapest among them is found
+    // alike on any number of ranks.
     let grid = jittered_grid([5, 4, 3], 0.0, 1);
     for p in [2, 3, 6, 7] {
-        run_case(&grid, p, Layout::Even, CutRule::Median);
+        let total = run_case(&grid, p, Layout::Even, CutRule::Median);
+        assert_eq!(
+            total,
+            single_process_tets(&grid, p, CutRule::Median),
+            "P = {p}"
+        );
     }
     let soup = random_tets(500, 0.2, 5);
     for p in [4, 5] {
@@ -253,20 +260,22 @@ fn the_plan_moves_a_new_time_step_without_repartitioning() {
     });
 }
 
-/// Tets a plane at `p` along `axis` adds to `mesh` by the 1 + 3 / 2 + 2 count, computed
-/// directly from every tet's corners.
+/// Tets a plane at `p` along `axis` adds to `mesh`, counted directly from every tet's corners
+/// strictly below and above it: 3 for 1 + 3, 5 for 2 + 2, 1 for 1 + 1 and 2 for 1 + 2 (the
+/// other corners on the plane).
 fn added_by_plane(mesh: &TetMesh, axis: usize, p: f64) -> u64 {
     mesh.tets
         .iter()
         .map(|t| {
-            let mut v = t.map(|i| mesh.points[i as usize][axis]);
-            v.sort_by(f64::total_cmp);
-            if (v[0] < p && p < v[1]) || (v[2] < p && p < v[3]) {
-                3
-            } else if v[1] < p && p < v[2] {
-                5
-            } else {
-                0
+            let v = t.map(|i| mesh.points[i as usize][axis]);
+            let below = v.iter().filter(|&&x| x < p).count();
+            let above = v.iter().filter(|&&x| x > p).count();
+            match (below, above) {
+                (0, _) | (_, 0) => 0,
+                (1, 3) | (3, 1) => 3,
+                (2, 2) => 5,
+                (1, 1) => 1,
+                _ => 2,
             }
         })
         .sum()
@@ -302,8 +311,22 @@ fn the_median_cut_takes_the_cheapest_plane_between_the_middle_centroids() {
         a < b && a <= value && value <= b,
         "{value} outside [{a}, {b}]"
     );
-    let best = (0..33)
-        .map(|i| added_by_plane(&full, axis, a + (b - a) * i as f64 / 32.0))
+    // The cost only changes at corner coordinates: the gap's ends, every corner coordinate
+    // inside it and the midpoints between neighbouring ones cover every value it takes.
+    let mut stops: Vec<f64> = full
+        .points
+        .iter()
+        .map(|q| q[axis])
+        .filter(|&x| a < x && x < b)
+        .chain([a, b])
+        .collect();
+    stops.sort_by(f64::total_cmp);
+    stops.dedup();
+    let mids: Vec<f64> = stops.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
+    let best = stops
+        .iter()
+        .chain(&mids)
+        .map(|&p| added_by_plane(&full, axis, p))
         .min()
         .unwrap();
     let mid = added_by_plane(&full, axis, 0.5 * (a + b));
