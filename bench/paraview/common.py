@@ -9,14 +9,25 @@ import statistics
 import sys
 
 
-def args(names, optional=()):
-    """The script's positional arguments by name (after the script path), as strings; the
-    optional ones that are missing are left out."""
+def args(names, options=()):
+    """The script's positional arguments by name (after the script path), as strings, plus
+    the `key=value` options among `options` that were given. pvbatch's own `--flags` are
+    skipped. Exits with a usage line on a missing positional or an unknown option."""
     argv = [a for a in sys.argv[1:] if not a.startswith("--")]
-    if not len(names) <= len(argv) <= len(names) + len(optional):
-        usage = " ".join([n.upper() for n in names] + ["[%s]" % n.upper() for n in optional])
-        sys.exit("usage: pvbatch %s %s" % (sys.argv[0], usage))
-    return dict(zip(list(names) + list(optional), argv))
+    given = {}
+    positional = []
+    for a in argv:
+        key, eq, value = a.partition("=")
+        if eq and key in options:
+            given[key] = value
+        else:
+            positional.append(a)
+    if len(positional) != len(names):
+        usage = " ".join([n.upper() for n in names] + ["[%s=...]" % o for o in options])
+        sys.exit("usage: pvbatch %s %s (got %r)" % (sys.argv[0], usage, argv))
+    out = dict(zip(names, positional))
+    out.update(given)
+    return out
 
 
 def ranks():
@@ -39,3 +50,9 @@ def report(kind, mesh, seconds, **extra):
     }
     out.update(extra)
     print("PVBENCH " + json.dumps(out), flush=True)
+
+
+def fail(message):
+    """Stops the script with a one-line error (rank 0 prints it; mpirun ends the others)."""
+    print("PVBENCH-ERROR " + message, file=sys.stderr, flush=True)
+    sys.exit(1)

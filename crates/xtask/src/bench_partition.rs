@@ -180,8 +180,72 @@ fn paraview_partition_s(label: &str, ranks: usize) -> Option<f64> {
     }
 }
 
+/// The rank counts of the partition-time cases.
+const RANKS: [usize; 3] = [1, 2, 4];
+
+/// What the ParaView partitions measured in this run are called as a reference.
+const PV_HERE: &str = "ParaView RedistributeDataSet measured in this run";
+
+/// The name of ParaView's partition case beside Tessera's case `stem`.
+fn paraview_name(stem: &str) -> String {
+    format!("{stem} ParaView RedistributeDataSet")
+}
+
+/// ParaView's RedistributeDataSet (split cells, P pieces) of `label` on `p` ranks, named
+/// `name`. Its data set goes in the parameter `mesh`, not `data`: the partition plot draws
+/// every case with `data` and `ranks` as Tessera's.
+fn paraview_case(
+    root: &Path,
+    label: &'static str,
+    p: usize,
+    runs: usize,
+    name: &str,
+) -> Result<Vec<Case>> {
+    let d = data_set(root, label);
+    let Some(r) = crate::bench_paraview::partition(root, &d, p, runs)? else {
+        bail!("pvbatch vanished during the run");
+    };
+    let mut c = Case::from_runs(name, "s", r.seconds)
+        .param("mesh", label)
+        .param("ranks", p)
+        .param("backend", "paraview")
+        .param("boundary_mode", "Split cells");
+    if let Some(n) = r.cells_in {
+        c = c.param("cells_in", n);
+    }
+    if let Some(n) = r.cells_out {
+        c = c.param("cells_out", n);
+    }
+    if let Some(v) = crate::bench_paraview::version() {
+        c = c.param("paraview", v);
+    }
+    Ok(vec![c])
+}
+
+/// Put each measured ParaView partition beside Tessera's case of the same data set and rank
+/// count (an `also` reference; the quoted figures stay the reference).
+fn attach_paraview(out: &mut [Case]) {
+    let pv: Vec<(String, f64, Option<f64>)> = out
+        .iter()
+        .filter(|c| c.error.is_none() && c.param_str("backend") == Some("paraview"))
+        .map(|c| (c.name.clone(), c.median, c.param_f64("cells_out")))
+        .collect();
+    for c in out.iter_mut() {
+        let name = paraview_name(&c.name);
+        if let Some((_, s, cells)) = pv.iter().find(|(n, _, _)| *n == name) {
+            let mut x = c.clone().with_also(*s, PV_HERE);
+            if let Some(n) = cells {
+                x = x.param("paraview_tets", *n);
+            }
+            *c = x;
+        }
+    }
+}
+
 /// Partition time (centroids to clipped, exchanged pieces) for P = 1, 2, 4 ranks cutting P
-/// regions: one launch per P, the partition repeated (the first a warm-up).
+/// regions: one launch per P, the partition repeated (the first a warm-up). Where ParaView is
+/// installed (and not in `--quick`, nor with `TESSERA_BENCH_PARAVIEW=0`) its RedistributeDataSet
+/// of the same data set on the same ranks is measured too and set beside.
 pub fn partition_time(root: &Path, quick: bool, out: &mut Vec<Case>) {
     let (labels, runs): (&[&'static str], usize) = if quick {
         (&["synthetic:8"], 2)
@@ -199,7 +263,7 @@ pub fn partition_time(root: &Path, quick: bool, out: &mut Vec<Case>) {
     };
     for &label in labels {
         let d = data_set(root, label);
-        for p in [1usize, 2, 4] {
+        for p in RANKS {
             let name = format!("partition {label} P={p}");
             attempt(out, "partition_time", &name, || {
                 let rows = partition(root, p, &d, &vec![p; runs + 1], "median")?;
@@ -214,5 +278,43 @@ pub fn partition_time(root: &Path, quick: bool, out: &mut Vec<Case>) {
                 }])
             });
         }
+    }
+    if quick || !crate::bench_paraview::side_by_side() {
+        return;
+    }
+    for &label in labels {
+        for p in RANKS {
+            let name = paraview_name(&format!("partition {label} P={p}"));
+            attempt(out, "partition_time", &name, || {
+                paraview_case(root, label, p, runs, &name)
+            });
+        }
+    }
+    attach_paraview(out);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paraview_partitions_are_set_beside_the_same_data_and_ranks() {
+        let t = |name: &str, s: f64| Case::from_runs(name, "s", vec![s]);
+        let mut out = vec![
+            t("partition m P=2", 0.25).with_reference(2.3, "quoted"),
+            t("partition m P=4", 0.5),
+            t(&paraview_name("partition m P=2"), 2.0)
+                .param("backend", "paraview")
+                .param("cells_out", 123u64),
+        ];
+        attach_paraview(&mut out);
+        assert_eq!(out[0].reference.as_ref().map(|r| r.value), Some(2.3));
+        assert_eq!(out[0].also.len(), 1);
+        assert_eq!(
+            (out[0].also[0].value, out[0].also[0].source.as_str()),
+            (2.0, PV_HERE)
+        );
+        assert_eq!(out[0].param_f64("paraview_tets"), Some(123.0));
+        assert!(out[1].also.is_empty() && out[2].also.is_empty());
     }
 }

@@ -1,5 +1,8 @@
 //! The rendering cases: frames/s and tets/s per data set and rank count at one tile, and on a
-//! 2×2 wall, with ParaView's figures as references; and the per-frame breakdown.
+//! 2×2 wall, with ParaView's quoted figures as references; and the per-frame breakdown. Where
+//! ParaView is installed (not in `--quick`, nor with `TESSERA_BENCH_PARAVIEW=0`), ParaView
+//! renders the same scene beside every case (the wall as one view of its whole viewport), and
+//! the last frames of the two are compared.
 
 use crate::bench::{tessera, Case};
 use crate::bench_cases::{attempt, data_set, DataSet};
@@ -64,47 +67,200 @@ const PV: &str = "ParaView 5.11 (issue 5)";
 /// What the ParaView cases measured in this run are called as a reference.
 const PV_HERE: &str = "ParaView measured in this run";
 
-/// ParaView's whole 800×800 frames on `label` at `p` ranks, measured now with pvbatch.
-fn paraview_case(root: &Path, label: &str, p: usize, name: &str) -> Result<Vec<Case>> {
-    let Some(runs) = crate::bench_paraview::paraview_render_s(root, label, p)? else {
-        anyhow::bail!("pvbatch vanished during the run");
+/// Where Tessera's render launch `tag` writes its last frame (`--out`).
+fn tessera_png(root: &Path, tag: &str) -> std::path::PathBuf {
+    root.join(format!("bench/tmp/render-out-{tag}/wall.png"))
+}
+
+/// Where ParaView's render beside launch `tag` writes its last frame.
+fn paraview_png(root: &Path, tag: &str) -> std::path::PathBuf {
+    root.join(format!("bench/tmp/paraview/render-{tag}.png"))
+}
+
+/// Mean and max channel difference (RGB, 1/255 units) between two PNGs of the same size.
+fn rgb_difference(a: &Path, b: &Path) -> Result<(f64, u8)> {
+    use renderer::imagecmp::Rgba8Image;
+    let (a, b) = (Rgba8Image::read_png(a)?, Rgba8Image::read_png(b)?);
+    if (a.width, a.height) != (b.width, b.height) {
+        bail!(
+            "images of {}x{} and {}x{}",
+            a.width,
+            a.height,
+            b.width,
+            b.height
+        );
+    }
+    let (mut sum, mut max, mut n) = (0u64, 0u8, 0u64);
+    for (p, q) in a.data.chunks_exact(4).zip(b.data.chunks_exact(4)) {
+        for (x, y) in p[..3].iter().zip(&q[..3]) {
+            let d = x.abs_diff(*y);
+            sum += u64::from(d);
+            max = max.max(d);
+            n += 1;
+        }
+    }
+    Ok((sum as f64 / n.max(1) as f64, max))
+}
+
+/// One ParaView render case: the scene Tessera drew for data set `d` in launch `tag`, on `p`
+/// ranks at `size`, named `name`; `source` is what Tessera's cases call it as a reference.
+/// The last frames of both are compared (the camera is the same), as a check of the scene.
+#[allow(clippy::too_many_arguments)]
+fn paraview_case(
+    root: &Path,
+    d: &DataSet,
+    scene: &crate::bench_paraview::Scene,
+    p: usize,
+    size: (u32, u32),
+    frames: usize,
+    tag: &str,
+    (name, source): (&str, &str),
+) -> Result<Vec<Case>> {
+    let png = paraview_png(root, tag);
+    let _ = std::fs::remove_file(&png);
+    let Some(r) = crate::bench_paraview::render(root, d, scene, p, size, frames, &png)? else {
+        bail!("pvbatch vanished during the run");
     };
-    let mut c = Case::from_runs(name, "s", runs)
-        .param("data", label)
+    let tets = r.cells.unwrap_or(scene.tets) as f64;
+    let median = Case::from_runs("", "s", r.seconds.clone()).median;
+    let mut c = Case::from_runs(name, "s", r.seconds)
+        .param("data", d.label)
         .param("ranks", p)
-        .param("backend", "paraview");
+        .param("backend", "paraview")
+        .param("size", format!("{}x{}", size.0, size.1))
+        .param("reference_name", source)
+        .param("tets_in", tets)
+        .param("tets_per_s", tets / median)
+        .param("array", scene.array.clone())
+        .param("range", vec![scene.range.0, scene.range.1])
+        .param(
+            "unit_distance",
+            r.unit_distance.unwrap_or(scene.unit_distance),
+        )
+        .param("mapper", r.mapper.unwrap_or_default())
+        .param("warmup_s", r.warmup_s.unwrap_or(f64::NAN));
     if let Some(v) = crate::bench_paraview::version() {
         c = c.param("paraview", v);
+    }
+    match rgb_difference(&tessera_png(root, tag), &png) {
+        Ok((mean, max)) => {
+            c = c
+                .param("last_frame_vs_tessera_mean", mean)
+                .param("last_frame_vs_tessera_max", max);
+        }
+        Err(e) => c = c.param("last_frame_vs_tessera", format!("not compared: {e:#}")),
     }
     Ok(vec![c])
 }
 
 /// Put each measured ParaView frame time beside Tessera's frame time and tets/s of the same
-/// data set and rank count (as `also` references).
+/// data set, view and rank count (as `also` references, named by the ParaView case).
 fn attach_paraview(out: &mut [Case]) {
-    let pv: Vec<(String, f64)> = out
+    let pv: Vec<(String, f64, String)> = out
         .iter()
         .filter(|c| c.error.is_none() && c.name.ends_with(" ParaView frame"))
         .map(|c| {
             (
                 c.name.trim_end_matches(" ParaView frame").to_string(),
                 c.median,
+                c.param_str("reference_name").unwrap_or(PV_HERE).to_string(),
             )
         })
         .collect();
-    for (stem, pv_s) in pv {
+    for (stem, pv_s, source) in pv {
         let tets = out
             .iter()
             .find(|c| c.name == format!("{stem} frame"))
             .and_then(|c| c.param_f64("tets_in"));
         for c in out.iter_mut() {
             if c.name == format!("{stem} frame") {
-                *c = c.clone().with_also(pv_s, PV_HERE);
+                *c = c.clone().with_also(pv_s, source.clone());
+            } else if c.name == format!("{stem} frames/s") {
+                *c = c.clone().with_also(1.0 / pv_s, source.clone());
             } else if let (true, Some(t)) = (c.name == format!("{stem} tets/s"), tets) {
-                *c = c.clone().with_also(t / pv_s, PV_HERE);
+                *c = c.clone().with_also(t / pv_s, source.clone());
             }
         }
     }
+}
+
+/// `WxH` as numbers.
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s.split_once('x').with_context(|| format!("size {s:?}"))?;
+    Ok((w.parse()?, h.parse()?))
+}
+
+/// ParaView beside every render case of Tessera: each data set at `size` on `ranks`, and the
+/// first data set on the whole viewport of the `wall` (pvbatch drives no tiled wall).
+fn paraview_cases(
+    root: &Path,
+    labels: &[&'static str],
+    ranks: &[usize],
+    (size, frames, wall): (&str, usize, (u32, u32)),
+    out: &mut Vec<Case>,
+) {
+    let mut scenes = Vec::new();
+    for &label in labels {
+        let d = data_set(root, label);
+        let scene = crate::bench_paraview::scene(root, &d);
+        for &p in ranks {
+            let name = format!("render {label} {size} P={p} ParaView frame");
+            attempt(out, "render", &name, || {
+                let s = scene.as_ref().map_err(|e| anyhow::anyhow!("{e:#}"))?;
+                let tag = render_tag(&d, p);
+                paraview_case(
+                    root,
+                    &d,
+                    s,
+                    p,
+                    parse_size(size)?,
+                    frames,
+                    &tag,
+                    (&name, PV_HERE),
+                )
+            });
+        }
+        scenes.push((d, scene));
+    }
+    let Some((d, scene)) = scenes.first() else {
+        return;
+    };
+    let whole = (2 * wall.0, 2 * wall.1);
+    let name = format!(
+        "render {} {} P={WALL_RANKS} ParaView frame",
+        d.label,
+        wall_view(wall)
+    );
+    let source = format!(
+        "{PV_HERE}, the whole {}x{} wall viewport as one view (pvbatch drives no tiled wall)",
+        whole.0, whole.1
+    );
+    attempt(out, "render", &name, || {
+        let s = scene.as_ref().map_err(|e| anyhow::anyhow!("{e:#}"))?;
+        paraview_case(
+            root,
+            d,
+            s,
+            WALL_RANKS,
+            whole,
+            frames,
+            "wall",
+            (&name, &source),
+        )
+    });
+}
+
+/// The ranks of the 2×2 wall case (display ranks 0..3).
+const WALL_RANKS: usize = 4;
+
+/// The view name of the 2×2 wall of `w × h` tiles.
+fn wall_view((w, h): (u32, u32)) -> String {
+    format!("wall 2x2 {w}x{h}")
+}
+
+/// The tag of the render launch of `d` on `p` ranks at one tile.
+fn render_tag(d: &DataSet, p: usize) -> String {
+    format!("{}-P{p}", d.label.replace(':', ""))
 }
 
 /// One `tessera render` launch; returns the stats with the warm-up frame dropped.
@@ -117,6 +273,11 @@ fn render_once(
     tag: &str,
 ) -> Result<Stats> {
     let stats = root.join(format!("bench/tmp/render-{tag}.json"));
+    // The last frame, written after the timed ones, for the comparison with ParaView's; a
+    // stale one from an earlier run must not stand in for it.
+    let png = tessera_png(root, tag);
+    let out_dir = png.parent().context("frame path without a folder")?;
+    let _ = std::fs::remove_dir_all(out_dir);
     let mut args = vec!["render".to_string()];
     args.extend(d.args());
     args.extend(view.iter().cloned());
@@ -125,6 +286,8 @@ fn render_once(
         frames.to_string(),
         "--stats".into(),
         stats.display().to_string(),
+        "--out".into(),
+        out_dir.display().to_string(),
     ]);
     let argv: Vec<&str> = args.iter().map(String::as_str).collect();
     tessera(root, np, &argv)?;
@@ -302,27 +465,23 @@ pub fn render(root: &Path, quick: bool, out: &mut Vec<Case>) {
             let name = format!("render {label} {size} P={p}");
             attempt(out, "render", &name, || {
                 let view = vec!["--size".into(), size.to_string()];
-                let s = render_once(
-                    root,
-                    p,
-                    &d,
-                    &view,
-                    frames,
-                    &format!("{}-P{p}", d.label.replace(':', "")),
-                )?;
+                let s = render_once(root, p, &d, &view, frames, &render_tag(&d, p))?;
                 Ok(render_cases(label, size, p, &s))
             });
         }
     }
+    let label = labels[0];
+    let d = data_set(root, label);
+    let what = wall_view(wall);
+    let name = format!("render {label} {what} P={WALL_RANKS}");
+    attempt(out, "render", &name, || {
+        let view = vec!["--wall".into(), wall_toml(root, wall.0, wall.1)?];
+        let s = render_once(root, WALL_RANKS, &d, &view, frames, "wall")?;
+        Ok(render_cases(label, &what, WALL_RANKS, &s))
+    });
+    // Never in --quick: ParaView's frames take minutes.
     if !quick && crate::bench_paraview::side_by_side() {
-        for &label in labels.iter().filter(|l| l.starts_with("synthetic:")) {
-            for &p in ranks {
-                let name = format!("render {label} {size} P={p} ParaView frame");
-                attempt(out, "render", &name, || {
-                    paraview_case(root, label, p, &name)
-                });
-            }
-        }
+        paraview_cases(root, labels, ranks, (size, frames, wall), out);
         attach_paraview(out);
     }
     for &label in labels.iter().filter(|l| l.starts_with("synthetic:")) {
@@ -331,14 +490,69 @@ pub fn render(root: &Path, quick: bool, out: &mut Vec<Case>) {
             raw_rates(root, label, size, frames / 2)
         });
     }
-    let label = labels[0];
-    let d = data_set(root, label);
-    let wp = 4;
-    let what = format!("wall 2x2 {}x{}", wall.0, wall.1);
-    let name = format!("render {label} {what} P={wp}");
-    attempt(out, "render", &name, || {
-        let view = vec!["--wall".into(), wall_toml(root, wall.0, wall.1)?];
-        let s = render_once(root, wp, &d, &view, frames, "wall")?;
-        Ok(render_cases(label, &what, wp, &s))
-    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn case(name: &str, median: f64) -> Case {
+        Case::from_runs(name, "s", vec![median])
+    }
+
+    #[test]
+    fn paraview_frames_are_set_beside_the_same_view_and_ranks() {
+        let stem = "render m 800x800 P=2";
+        let mut out = vec![
+            case(&format!("{stem} frame"), 0.5).param("tets_in", 1.0e6),
+            case(&format!("{stem} tets/s"), 2.0e6),
+            case(&format!("{stem} frames/s"), 2.0),
+            case("render m 800x800 P=4 frame", 0.4),
+            case(&format!("{stem} ParaView frame"), 2.0).param("reference_name", "R"),
+        ];
+        attach_paraview(&mut out);
+        let also = |i: usize| {
+            out[i]
+                .also
+                .iter()
+                .map(|r| (r.value, r.source.clone()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(also(0), vec![(2.0, "R".to_string())]);
+        assert_eq!(also(1), vec![(5.0e5, "R".to_string())]);
+        assert_eq!(also(2), vec![(0.5, "R".to_string())]);
+        assert!(also(3).is_empty());
+        assert!(also(4).is_empty());
+    }
+
+    #[test]
+    fn frames_are_compared_on_rgb_only() {
+        use renderer::imagecmp::Rgba8Image;
+        let dir = std::env::temp_dir().join(format!("xtask-rgb-{}", std::process::id()));
+        let (a, b) = (dir.join("a.png"), dir.join("b.png"));
+        let img = |data: Vec<u8>| Rgba8Image {
+            width: 2,
+            height: 1,
+            data,
+        };
+        img(vec![10, 20, 30, 0, 1, 2, 3, 255])
+            .write_png(&a)
+            .unwrap();
+        img(vec![13, 20, 25, 255, 1, 2, 3, 255])
+            .write_png(&b)
+            .unwrap();
+        // Channel differences 3, 0, 5 and 0, 0, 0; the alpha channels are left out.
+        let (mean, max) = rgb_difference(&a, &b).unwrap();
+        assert_eq!((mean, max), (8.0 / 6.0, 5));
+        img(vec![0; 8]).write_png(&a).unwrap();
+        Rgba8Image {
+            width: 1,
+            height: 2,
+            data: vec![0; 8],
+        }
+        .write_png(&b)
+        .unwrap();
+        assert!(rgb_difference(&a, &b).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
