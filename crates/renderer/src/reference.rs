@@ -9,7 +9,12 @@
 //! the opaque surface, shaded by [`crate::scene::shade`] with its flat geometric normal, is
 //! composited last with α = 1. Integration stops once the transmittance is below 1e-6. The
 //! transfer function is sampled at [`integrate::FINE_SAMPLES`] points (see there). Depth is the
-//! window depth of the opaque hit, 1 where there is none. Lines are not drawn.
+//! window depth of the opaque hit, 1 where there is none.
+//!
+//! Lines cover exactly the samples the `cpu-pt` backend's do: both call
+//! [`crate::cpu_pt::lines::ScreenLine::cover`] on the same sample grid (this frame at resolution
+//! scale 1), which also gives the line's depth and unlit colour at each sample; a line that is
+//! nearer along the ray than the nearest triangle is the opaque hit there.
 //!
 //! Candidates per ray come from screen bins of the tets' and triangles' projected boxes (cut at
 //! the near plane), built once per frame over the union of the tiles.
@@ -20,6 +25,8 @@ pub mod integrate;
 pub mod scenes;
 
 use crate::backend::{Backend, FrameView, RenderError, RenderTimings, TileImage};
+use crate::cpu_pt::frame::FrameGeom;
+use crate::cpu_pt::lines::{view_point, ScreenLine};
 use crate::scene::{shade, Scene};
 use geom::{DVec3, Rect};
 use geometry::{Bins, PixBox, Projector, TetRec};
@@ -53,7 +60,12 @@ struct Frame<'a> {
     table: Option<integrate::FineTable>,
     proj: Projector,
     view_dir: DVec3,
+    /// The lines on the frame's sample grid.
+    lines: Vec<ScreenLine>,
 }
+
+/// The nearest line at a pixel: its h (see [`crate::cpu_pt::frame`]) and unlit colour.
+type LineHit = Option<(f32, [f32; 3])>;
 
 /// What one ray gives.
 struct Sample {
@@ -62,7 +74,24 @@ struct Sample {
 }
 
 impl Frame<'_> {
-    fn ray(&self, wx: f64, wy: f64) -> Sample {
+    /// The nearest line at each pixel of `tile` (row-major), z-buffered in line order.
+    fn line_hits(&self, tile: Rect) -> Vec<LineHit> {
+        let w = tile.w as usize;
+        let mut hits: Vec<LineHit> = vec![None; tile.area() as usize];
+        let rows = (tile.y as i32, (tile.bottom() - 1) as i32);
+        let cols = (tile.x as i32, (tile.right() - 1) as i32);
+        for l in &self.lines {
+            l.cover(rows, cols, |x, y, h, rgb| {
+                let k = (y - rows.0) as usize * w + (x - cols.0) as usize;
+                if hits[k].is_none_or(|(old, _)| h > old) {
+                    hits[k] = Some((h, rgb));
+                }
+            });
+        }
+        hits
+    }
+
+    fn ray(&self, wx: f64, wy: f64, line: LineHit) -> Sample {
         let cam = &self.view.camera;
         let (o, dir) = cam.wall_ray(self.view.wall_width, self.view.wall_height, wx, wy);
         let cos = dir.dot(self.view_dir).max(1e-12);
@@ -87,6 +116,18 @@ impl Frame<'_> {
                 .map(|k| w[0] * op.colors[a][k] + w[1] * op.colors[b][k] + w[2] * op.colors[c][k]);
             let n = (pb - pa).cross(pc - pa).normalize_or_zero();
             hit = Some((t, shade(col, n.dot(-dir) as f32)));
+        }
+        if let Some((h, rgb)) = line {
+            // h is 1/w (perspective) or −w (parallel), w the view depth t·cos.
+            let w = if self.view.camera.parallel {
+                -f64::from(h)
+            } else {
+                1.0 / f64::from(h)
+            };
+            let t = w / cos;
+            if hit.is_none_or(|h| t < h.0) {
+                hit = Some((t, rgb));
+            }
         }
         if let Some((t, _)) = hit {
             t_far = t;
@@ -222,9 +263,40 @@ impl Backend for ReferenceBackend {
             .par_iter()
             .map(|t| proj.footprint(&t.map(|i| dv(op.points[i as usize]))))
             .collect();
+        let lines = if op.lines.is_empty() {
+            Vec::new()
+        } else {
+            let grid = FrameGeom::new(
+                proj.view,
+                proj.proj,
+                cam.parallel,
+                (view.wall_width, view.wall_height),
+                1.0,
+                near,
+                far,
+            )?;
+            op.lines
+                .iter()
+                .filter_map(|l| {
+                    let p = l.map(|i| view_point(&grid, op.points[i as usize]));
+                    ScreenLine::new(p, l.map(|i| op.colors[i as usize]), &grid)
+                })
+                .collect()
+        };
+        let line_boxes: Vec<Option<PixBox>> = lines
+            .iter()
+            .map(|l| {
+                let b = l.samples().map(f64::from);
+                Some([b[0], b[1], b[2] + 1.0, b[3] + 1.0])
+            })
+            .collect();
         let tet_bins = Bins::build(region, &tet_boxes);
         let tri_bins = Bins::build(region, &tri_boxes);
-        let all_box = union_box(&[union_box(&tet_boxes), union_box(&tri_boxes)]);
+        let all_box = union_box(&[
+            union_box(&tet_boxes),
+            union_box(&tri_boxes),
+            union_box(&line_boxes),
+        ]);
         let table = draw_volume
             .then(|| integrate::FineTable::new(&scene.tf, f64::from(scene.unit_distance)));
         let (_, _, back) = cam.frame();
@@ -237,6 +309,7 @@ impl Backend for ReferenceBackend {
             table,
             proj,
             view_dir: -back,
+            lines,
         };
         let sort_s = start.elapsed().as_secs_f64();
 
@@ -244,12 +317,14 @@ impl Backend for ReferenceBackend {
         let mut images = Vec::with_capacity(view.tiles.len());
         for &tile in &view.tiles {
             let w = tile.w as usize;
-            let samples: Vec<Sample> = (0..tile.area() as usize)
+            let line_hits = frame.line_hits(tile);
+            let samples: Vec<Sample> = line_hits
                 .into_par_iter()
-                .map(|k| {
+                .enumerate()
+                .map(|(k, line)| {
                     let wx = (tile.x + (k % w) as i64) as f64 + 0.5;
                     let wy = (tile.y + (k / w) as i64) as f64 + 0.5;
-                    frame.ray(wx, wy)
+                    frame.ray(wx, wy, line)
                 })
                 .collect();
             images.push(TileImage {

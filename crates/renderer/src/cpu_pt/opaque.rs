@@ -3,6 +3,7 @@
 //! ([`crate::scene::shade`], n·v per sample with v towards the eye).
 
 use super::frame::FrameGeom;
+use super::lines::h_near_limit;
 use super::raster::Band;
 use crate::scene::shade;
 use geom::Vec3;
@@ -75,7 +76,7 @@ fn fill(v: &[(Vec3, [f32; 3]); 3], normal: Vec3, band: &mut Band, fg: &FrameGeom
     ) else {
         return;
     };
-    let h_near = fg.h_of_w(fg.near) * (1.0 + 1e-6);
+    let h_near = h_near_limit(fg);
     // Edge function of edge (a, b) at point q, for the vertex opposite it.
     let edge = |a: [f32; 2], b: [f32; 2], q: [f32; 2]| {
         (b[0] - a[0]) * (q[1] - a[1]) - (q[0] - a[0]) * (b[1] - a[1])

@@ -3,6 +3,7 @@
 //! its tets front to back, z-buffers the opaque triangles and composites the tets.
 
 use super::frame::{FrameGeom, Ortho, Persp, Proj};
+use super::lines::{raster_line, view_point, ScreenLine};
 use super::opaque::raster_triangle;
 use super::raster::{raster_tet, Band, RasterMode};
 use super::sort::{key_of, radix_sort};
@@ -219,11 +220,16 @@ fn classify(
     })
 }
 
-/// The opaque triangles in view space, with their sample boxes.
-fn transform_opaque(
-    o: &OpaqueMesh,
-    fg: &FrameGeom,
-) -> Result<(Vec<Vert>, Vec<[i32; 4]>), RenderError> {
+/// The opaque mesh of a frame: its points in view space, its triangles' sample boxes and its
+/// lines projected onto the sample grid (None where nothing of a line is visible).
+struct OpaqueFrame {
+    verts: Vec<Vert>,
+    tri_boxes: Vec<[i32; 4]>,
+    lines: Vec<Option<ScreenLine>>,
+}
+
+/// The opaque triangles and lines in view space, with their sample boxes.
+fn transform_opaque(o: &OpaqueMesh, fg: &FrameGeom) -> Result<OpaqueFrame, RenderError> {
     let n = o.points.len();
     if o.colors.len() != n {
         return Err(RenderError::Invalid(format!(
@@ -240,14 +246,20 @@ fn transform_opaque(
             "triangle {k} refers to a point beyond the opaque mesh's {n} points"
         )));
     }
+    if let Some(k) = o
+        .lines
+        .iter()
+        .position(|l| l.iter().any(|&i| i as usize >= n))
+    {
+        return Err(RenderError::Invalid(format!(
+            "line {k} refers to a point beyond the opaque mesh's {n} points"
+        )));
+    }
     let verts: Vec<Vert> = o
         .points
-        .iter()
-        .map(|p| {
-            let q = fg
-                .view
-                .transform_point3(DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
-            let pv = q.as_vec3();
+        .par_iter()
+        .map(|&p| {
+            let pv = view_point(fg, p);
             Vert {
                 p: pv.into(),
                 g: fg.to_grid(pv),
@@ -255,7 +267,7 @@ fn transform_opaque(
             }
         })
         .collect();
-    let boxes = o
+    let tri_boxes = o
         .triangles
         .iter()
         .map(|t| {
@@ -265,7 +277,19 @@ fn transform_opaque(
                 .unwrap_or([1, 1, 0, 0])
         })
         .collect();
-    Ok((verts, boxes))
+    let lines = o
+        .lines
+        .par_iter()
+        .map(|l| {
+            let p = l.map(|i| Vec3::from(verts[i as usize].p));
+            ScreenLine::new(p, l.map(|i| o.colors[i as usize]), fg)
+        })
+        .collect();
+    Ok(OpaqueFrame {
+        verts,
+        tri_boxes,
+        lines,
+    })
 }
 
 /// Counts of one frame's work.
@@ -297,11 +321,17 @@ pub fn render(
         Some(v) if !v.tets.is_empty() => Some((classify(v, fg, layout)?, v.table)),
         _ => None,
     };
-    let (overts, oboxes) = transform_opaque(input.opaque, fg)?;
+    let opaque = transform_opaque(input.opaque, fg)?;
     let mut tri_bins = vec![Vec::new(); nb];
-    for (k, b) in oboxes.iter().enumerate() {
+    for (k, b) in opaque.tri_boxes.iter().enumerate() {
         if b[0] <= b[2] {
             bin_box(*b, tiles, &first, rows, k as u32, &mut tri_bins);
+        }
+    }
+    let mut line_bins = vec![Vec::new(); nb];
+    for (k, l) in opaque.lines.iter().enumerate() {
+        if let Some(l) = l {
+            bin_box(l.samples(), tiles, &first, rows, k as u32, &mut line_bins);
         }
     }
     let t2 = Instant::now();
@@ -313,9 +343,15 @@ pub fn render(
             let mut band = Band::new(fg, r.x0, r.y0, r.w, r.h);
             for &k in &tri_bins[bi] {
                 let t = input.opaque.triangles[k as usize];
-                let p = t.map(|i| Vec3::from(overts[i as usize].p));
+                let p = t.map(|i| Vec3::from(opaque.verts[i as usize].p));
                 let c = t.map(|i| input.opaque.colors[i as usize]);
                 raster_triangle(&p, &c, &mut band, fg);
+            }
+            // Lines after the triangles, as the Vulkan backend draws them.
+            for &k in &line_bins[bi] {
+                if let Some(l) = &opaque.lines[k as usize] {
+                    raster_line(l, &mut band);
+                }
             }
             let sort_s = match &classified {
                 Some((c, table)) if fg.parallel => {
