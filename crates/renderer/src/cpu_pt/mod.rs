@@ -20,9 +20,11 @@
 //!    inside the mesh) and to the opaque surface (the segment is cut at it). Colour and opacity
 //!    come from the cumulative pre-integration tables of [`table`]. Early ray termination at
 //!    α ≥ [`raster::SATURATED`]. Per tet, the entry/exit face pairs that bound each row's
-//!    silhouette span are set up once ([`tet::SpanPair`]); the samples of a span go through
-//!    the body eight at a time with AVX2 ([`simd`], run-time detected, bit-for-bit the scalar
-//!    body of [`raster::full_row`], which other CPUs use).
+//!    silhouette span are set up once ([`tet::SpanPair`]); the spans are cut into chunks of
+//!    at most four samples ([`raster::Chunk`]) and two chunks — of the same row or of two
+//!    rows — go through the body per 8-lane AVX2 vector ([`simd`], run-time detected,
+//!    bit-for-bit the scalar body of [`raster::full_row`], which other CPUs use), so the
+//!    short rows of small tets still fill the lanes.
 //!
 //! # Raw rates
 //! [`CpuPtBackend::set_raster_mode`] swaps the per-pixel body for a trivial one or none, and
@@ -35,7 +37,7 @@
 //! centroids is: long thin or very different-sized neighbours can be misordered); a misordered
 //! pair of adjacent tets swaps two short segments of similar colour, a small error. An exact
 //! MPVONC-style topological sort needs face adjacency and fails on cycles; not done here.
-//! Lines of the opaque mesh are not drawn (as in the reference).
+//! Lines of the opaque mesh are drawn one sample wide, unlit, as Vulkan's strict lines ([`lines`]).
 //!
 //! # Level of detail
 //! [`CpuPtBackend::set_resolution_scale`] renders on a coarser sample grid (scale s in 0..1:
@@ -44,6 +46,7 @@
 //! [`CpuPtBackend::set_frame_budget`] picks the scale (1, ½, ¼) from the last frame's time.
 
 pub mod frame;
+pub mod lines;
 pub mod opaque;
 pub mod pipeline;
 pub mod raster;

@@ -4,8 +4,9 @@
 //!
 //! Per tet and row, the silhouette span comes from the entry/exit pairs set up once per tet
 //! ([`TetRaster::pairs`], no division per row); the samples of the span then run through the
-//! per-pixel body: the exact segment, its pre-integrated colour and the blend, either eight
-//! samples at a time ([`super::simd`], AVX2, bit-for-bit the scalar result) or one at a time.
+//! per-pixel body: the exact segment, its pre-integrated colour and the blend, either as
+//! chunks of up to four samples, two chunks per 8-lane vector ([`Chunk`], [`super::simd`],
+//! AVX2, bit-for-bit the scalar result), or one sample at a time.
 //! The trivial and skipped bodies exist to measure the raw setup and fill rates.
 
 use super::frame::Proj;
@@ -17,7 +18,7 @@ use super::tet::TetRaster;
 pub const SATURATED: f32 = 0.999;
 
 /// Widening of a row's silhouette span (grid units), against rounding.
-const SPAN_EPS: f32 = 1e-3;
+pub(super) const SPAN_EPS: f32 = 1e-3;
 
 /// What the per-pixel loop does.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -143,7 +144,7 @@ pub fn raster_tet<P: Proj>(
 
 /// The span of the tet's silhouette on row `gy` (inclusive grid columns, unclipped), or None.
 #[inline(always)]
-fn row_span(t: &TetRaster, gy: f32) -> Option<(i32, i32)> {
+pub(super) fn row_span(t: &TetRaster, gy: f32) -> Option<(i32, i32)> {
     // Every entry face's h above every exit face's h: each pair an affine inequality in x whose
     // bound is affine in y, a superset of the samples the pixel test keeps.
     let (mut xl, mut xr) = (t.bounds.x0 - SPAN_EPS, t.bounds.x1 + SPAN_EPS);
@@ -163,6 +164,47 @@ fn row_span(t: &TetRaster, gy: f32) -> Option<(i32, i32)> {
     Some((ceil_i(xl.max(-1.0e9)), floor_i(xr.min(1.0e9))))
 }
 
+/// At most four consecutive samples of one row of a tet's span. The SIMD body packs two
+/// chunks per 8-lane vector (one per 128-bit half), so that a tet's short rows (4.4 samples on
+/// average at 800×800 for a million tets) fill the lanes.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Chunk {
+    /// Band index (row-major) of the first sample.
+    pub k: u32,
+    /// Samples: 1..=4 (0 for the empty half of a lone chunk).
+    pub n: u32,
+    /// Grid x and y of the first sample.
+    pub gx: f32,
+    pub gy: f32,
+}
+
+impl Chunk {
+    /// The chunk as a one-row span of `t` (the scalar body's input): the same coefficients,
+    /// computed by the same operations, as the SIMD body's lanes.
+    pub fn row(&self, t: &TetRaster) -> Row {
+        let a = self.k as usize;
+        Row::of(t, a, a + self.n as usize, self.gx, self.gy)
+    }
+}
+
+impl Row {
+    /// The samples `a..b` of grid row `gy` of `t`, the first at grid x `x_start`.
+    #[inline(always)]
+    pub fn of(t: &TetRaster, a: usize, b: usize, x_start: f32, gy: f32) -> Row {
+        Row {
+            a,
+            b,
+            x_start,
+            base: std::array::from_fn(|j| t.faces[j][0] + t.faces[j][2] * gy),
+            sx: std::array::from_fn(|j| t.faces[j][1]),
+            ua: t.u0[0] + t.u0[2] * gy,
+            ub: t.u1[0] + t.u1[2] * gy,
+            u0x: t.u0[1],
+            u1x: t.u1[1],
+        }
+    }
+}
+
 fn raster_k<P: Proj, const K: usize>(
     t: &TetRaster,
     band: &mut Band,
@@ -176,7 +218,13 @@ fn raster_k<P: Proj, const K: usize>(
     let Some((r0, r1)) = band.rows(sy0, sy1) else {
         return;
     };
-    let sx: [f32; 4] = std::array::from_fn(|j| t.faces[j][1]);
+    #[cfg(target_arch = "x86_64")]
+    if mode.body == PixelBody::Full && mode.simd && super::simd::available() {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        band.fragments +=
+            unsafe { super::simd::avx2::packed_tet::<P, K>(t, (r0, r1), band, tab, h_near) };
+        return;
+    }
     let mut count = 0u64;
     for r in r0..=r1 {
         let gy = (band.y0 + r as i32) as f32;
@@ -186,42 +234,15 @@ fn raster_k<P: Proj, const K: usize>(
         let Some((c0, c1)) = band.cols(xs, xe) else {
             continue;
         };
-        let row = Row {
-            a: r * band.w + c0,
-            b: r * band.w + c1 + 1,
-            x_start: (band.x0 + c0 as i32) as f32,
-            base: std::array::from_fn(|j| t.faces[j][0] + t.faces[j][2] * gy),
-            sx,
-            ua: t.u0[0] + t.u0[2] * gy,
-            ub: t.u1[0] + t.u1[2] * gy,
-            u0x: t.u0[1],
-            u1x: t.u1[1],
-        };
+        let a = r * band.w;
+        let row = Row::of(t, a + c0, a + c1 + 1, (band.x0 + c0 as i32) as f32, gy);
         count += match mode.body {
-            PixelBody::Full => full_body::<P, K>(&row, band, tab, h_near, mode.simd),
+            PixelBody::Full => full_row::<P, K>(&row, band, tab, h_near),
             PixelBody::Trivial => trivial_row(&row, band),
             PixelBody::Skip => 0,
         };
     }
     band.fragments += count;
-}
-
-/// The real per-pixel body, with SIMD when asked for and available.
-#[inline(always)]
-fn full_body<P: Proj, const K: usize>(
-    row: &Row,
-    band: &mut Band,
-    tab: &PreTable,
-    h_near: f32,
-    simd: bool,
-) -> u64 {
-    #[cfg(target_arch = "x86_64")]
-    if simd && super::simd::available() {
-        // SAFETY: the CPU has AVX2 (checked just above).
-        return unsafe { super::simd::avx2::full_row::<P, K>(row, band, tab, h_near) };
-    }
-    let _ = simd;
-    full_row::<P, K>(row, band, tab, h_near)
 }
 
 /// The real per-pixel body, one sample at a time; returns the fragments composited.

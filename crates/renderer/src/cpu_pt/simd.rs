@@ -1,11 +1,15 @@
 //! The real per-pixel body eight samples at a time with AVX2 (run-time detected; the scalar
-//! [`super::raster::full_row`] elsewhere).
+//! [`super::raster::full_row`] elsewhere): two chunks of up to four samples of a tet's rows
+//! ([`super::raster::Chunk`]) per vector, one per 128-bit half.
 //!
 //! Every lane does exactly the scalar body's operations in the same order — no fused
-//! multiply-adds, `min`/`max`/`clamp` with Rust's NaN rules, the table lookups as gathers of
-//! the same entries, the same exp polynomial — so the image is bit-for-bit the scalar one (a
-//! unit test checks it). Segments the scalar code splits into pieces (large scalar change and
-//! optical depth over 0.3) are recomputed lane by lane with the scalar code.
+//! multiply-adds, `min`/`max`/`clamp` with Rust's NaN rules, the table lookups reading the
+//! same entries (two 16-byte loads per lane and a transpose, cheaper here than gathers), the
+//! same exp polynomial — so the image is bit-for-bit the scalar one (a unit test checks it).
+//! Lanes of a constant and of a varying scalar share one table lookup (the base table for
+//! the first, the cumulative one for the second) and one exp. Segments the scalar code
+//! splits into pieces (large scalar change and optical depth over 0.3) are recomputed lane
+//! by lane with the scalar code.
 
 /// Whether this CPU runs the SIMD body.
 #[inline]
@@ -25,11 +29,15 @@ pub fn available() -> bool {
 #[cfg(target_arch = "x86_64")]
 pub(super) mod avx2 {
     use super::super::frame::Proj;
-    use super::super::raster::{Band, Row, SATURATED};
+    use super::super::raster::{self, Band, Chunk, SATURATED, SPAN_EPS};
     use super::super::table::{PreTable, EXP2_POLY, SPLIT_ALPHA};
+    use super::super::tet::TetRaster;
     use std::arch::x86_64::*;
 
     type V = __m256;
+
+    /// Chunks gathered per tet before [`full_chunks`] runs over them.
+    const CHUNKS: usize = 16;
 
     #[inline]
     #[target_feature(enable = "avx2")]
@@ -89,76 +97,83 @@ pub(super) mod avx2 {
 
     /// Linear interpolation of a `[f32; 4]` table at nodes k, k + 1 by f, per channel.
     ///
+    /// The nodes are read as two 16-byte loads per lane and transposed (lanes i and i + 4
+    /// share a register, one per 128-bit half): the same values as eight gathers, at about half
+    /// their cost here.
+    ///
     /// # Safety
     /// AVX2; every lane's k + 1 indexes `table`.
     #[inline]
     #[target_feature(enable = "avx2")]
-    unsafe fn lerp_gather(table: &[[f32; 4]], k: __m256i, f: V) -> [V; 4] {
+    unsafe fn lerp_nodes(table: &[[f32; 4]], k: __m256i, f: V) -> [V; 4] {
         let ptr = table.as_ptr().cast::<f32>();
-        let k4 = _mm256_slli_epi32::<2>(k);
-        std::array::from_fn(|ch| {
-            let i0 = _mm256_add_epi32(k4, _mm256_set1_epi32(ch as i32));
-            let i1 = _mm256_add_epi32(i0, _mm256_set1_epi32(4));
-            // SAFETY: k ≤ n − 2, so 4k + ch + 4 < 4n (the caller's contract).
-            let (a, b) = unsafe {
-                (
-                    _mm256_i32gather_ps::<4>(ptr, i0),
-                    _mm256_i32gather_ps::<4>(ptr, i1),
-                )
-            };
-            _mm256_add_ps(a, _mm256_mul_ps(_mm256_sub_ps(b, a), f))
-        })
+        let mut idx = [0i32; 8];
+        // SAFETY: `idx` holds eight i32.
+        unsafe { _mm256_storeu_si256(idx.as_mut_ptr().cast(), k) };
+        let at = idx.map(|k| 4 * k as usize);
+        // SAFETY: k ≥ 0 and k + 1 < table.len() (the caller's contract): nodes k and k + 1 of
+        // every lane are inside the table.
+        let (a, b) = unsafe { (transpose4(ptr, at), transpose4(ptr.add(4), at)) };
+        let mut r = [_mm256_setzero_ps(); 4];
+        for ch in 0..4 {
+            r[ch] = _mm256_add_ps(a[ch], _mm256_mul_ps(_mm256_sub_ps(b[ch], a[ch]), f));
+        }
+        r
     }
 
-    /// `PreTable::base_at` per lane.
+    /// Channel c of the four floats at `ptr + at[i]`, lane i, for c = 0..4.
+    ///
+    /// # Safety
+    /// AVX2; the 16 bytes at each `ptr + at[i]` are readable.
     #[inline]
     #[target_feature(enable = "avx2")]
-    unsafe fn base_at(t: &PreTable, u: V) -> [V; 4] {
-        let x = clamp(_mm256_mul_ps(u, splat(t.scale)), splat(0.0), splat(t.scale));
-        let (k, f) = cell(x, t.base.len() as i32 - 2);
-        // SAFETY: `cell` clamps k to 0..=n−2.
-        unsafe { lerp_gather(&t.base, k, f) }
+    unsafe fn transpose4(ptr: *const f32, at: [usize; 8]) -> [V; 4] {
+        // Lanes i (low half) and i + 4 (high half) of one register.
+        // SAFETY: the caller's contract.
+        let (n0, n1, n2, n3) = unsafe {
+            (
+                _mm256_loadu2_m128(ptr.add(at[4]), ptr.add(at[0])),
+                _mm256_loadu2_m128(ptr.add(at[5]), ptr.add(at[1])),
+                _mm256_loadu2_m128(ptr.add(at[6]), ptr.add(at[2])),
+                _mm256_loadu2_m128(ptr.add(at[7]), ptr.add(at[3])),
+            )
+        };
+        let (t0, t1) = (_mm256_unpacklo_ps(n0, n1), _mm256_unpacklo_ps(n2, n3));
+        let (t2, t3) = (_mm256_unpackhi_ps(n0, n1), _mm256_unpackhi_ps(n2, n3));
+        [
+            _mm256_shuffle_ps::<0x44>(t0, t1),
+            _mm256_shuffle_ps::<0xEE>(t0, t1),
+            _mm256_shuffle_ps::<0x44>(t2, t3),
+            _mm256_shuffle_ps::<0xEE>(t2, t3),
+        ]
     }
 
-    /// `PreTable::cum_at` per lane (exact for the lanes of `valid`).
+    /// `PreTable::cum_at`'s linear extension outside 0..1 on the lanes of `valid` whose
+    /// x = u·scale is out of range; `r` is the lookup inside the table.
     #[inline]
     #[target_feature(enable = "avx2")]
-    unsafe fn cum_at(t: &PreTable, u: V, valid: V) -> [V; 4] {
-        let x = _mm256_mul_ps(u, splat(t.scale));
-        let (k, f) = cell(x, t.cum.len() as i32 - 2);
-        // SAFETY: `cell` clamps k to 0..=n−2.
-        let mut r = unsafe { lerp_gather(&t.cum, k, f) };
+    fn extend_cum(t: &PreTable, u: V, x: V, valid: V, mut r: [V; 4]) -> [V; 4] {
         let is_hi = _mm256_cmp_ps::<_CMP_GE_OQ>(x, splat(t.scale));
         let is_lo = _mm256_cmp_ps::<_CMP_LE_OQ>(x, splat(0.0));
         if _mm256_movemask_ps(_mm256_and_ps(valid, _mm256_or_ps(is_hi, is_lo))) == 0 {
             // Every lane inside the table (the common case): no linear extension.
             return r;
         }
-        let s = t.base[0];
+        let s = t.base()[0];
         let lo = [
             _mm256_mul_ps(u, splat(s[3])),
             _mm256_mul_ps(_mm256_mul_ps(u, splat(s[0])), splat(s[3])),
             _mm256_mul_ps(_mm256_mul_ps(u, splat(s[1])), splat(s[3])),
             _mm256_mul_ps(_mm256_mul_ps(u, splat(s[2])), splat(s[3])),
         ];
-        let last = t.base.len() - 1;
-        let (s, c) = (t.base[last], t.cum[last]);
+        let last = t.len() - 1;
+        let (s, c) = (t.base()[last], t.cum()[last]);
         let d = _mm256_sub_ps(u, splat(1.0));
-        let hi = [
-            _mm256_add_ps(splat(c[0]), _mm256_mul_ps(d, splat(s[3]))),
-            _mm256_add_ps(
-                splat(c[1]),
-                _mm256_mul_ps(_mm256_mul_ps(d, splat(s[0])), splat(s[3])),
-            ),
-            _mm256_add_ps(
-                splat(c[2]),
-                _mm256_mul_ps(_mm256_mul_ps(d, splat(s[1])), splat(s[3])),
-            ),
-            _mm256_add_ps(
-                splat(c[3]),
-                _mm256_mul_ps(_mm256_mul_ps(d, splat(s[2])), splat(s[3])),
-            ),
-        ];
+        let mut hi = [_mm256_add_ps(splat(c[0]), _mm256_mul_ps(d, splat(s[3]))); 4];
+        for ch in 1..4 {
+            let slope = _mm256_mul_ps(_mm256_mul_ps(d, splat(s[ch - 1])), splat(s[3]));
+            hi[ch] = _mm256_add_ps(splat(c[ch]), slope);
+        }
         for ch in 0..4 {
             r[ch] = _mm256_blendv_ps(r[ch], hi[ch], is_hi);
             r[ch] = _mm256_blendv_ps(r[ch], lo[ch], is_lo);
@@ -166,10 +181,56 @@ pub(super) mod avx2 {
         r
     }
 
-    /// `PreTable::piece` per lane: (r, g, b, α).
+    /// `PreTable::cum_at` per lane (exact for the lanes of `valid`).
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn piece(t: &PreTable, a: &[V; 4], b: &[V; 4], du: V, ell: V) -> [V; 4] {
+    unsafe fn cum_at(t: &PreTable, u: V, valid: V) -> [V; 4] {
+        let n = t.len() as i32;
+        let x = _mm256_mul_ps(u, splat(t.scale));
+        let (k, f) = cell(x, n - 2);
+        // SAFETY: `cell` clamps k to 0..=n−2: k + n + 1 < 2n.
+        let r = unsafe { lerp_nodes(t.nodes(), _mm256_add_epi32(k, _mm256_set1_epi32(n)), f) };
+        extend_cum(t, u, x, valid, r)
+    }
+
+    /// `PreTable::segment` per lane for the lanes of `valid`: (r, g, b, α). One table lookup
+    /// serves both kinds of lane — the base table at the midpoint for a (nearly) constant
+    /// scalar, the cumulative table at u_f otherwise — and one exp both opacities.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn segment(t: &PreTable, uf: V, ub: V, ell: V, valid: V) -> [V; 4] {
+        let n = t.len() as i32;
+        let scale = splat(t.scale);
+        let du = _mm256_sub_ps(ub, uf);
+        let cells = _mm256_mul_ps(abs(du), scale);
+        let is_const = _mm256_cmp_ps::<_CMP_LT_OQ>(cells, splat(0.5));
+        let linear = _mm256_andnot_ps(is_const, valid);
+        let mid = _mm256_mul_ps(splat(0.5), _mm256_add_ps(uf, ub));
+        let xc = clamp(_mm256_mul_ps(mid, scale), splat(0.0), scale);
+        let xf = _mm256_mul_ps(uf, scale);
+        let (k, f) = cell(_mm256_blendv_ps(xf, xc, is_const), n - 2);
+        // Linear lanes read the cumulative table, n nodes on.
+        let k = _mm256_add_epi32(
+            k,
+            _mm256_andnot_si256(_mm256_castps_si256(is_const), _mm256_set1_epi32(n)),
+        );
+        // SAFETY: `cell` clamps k to 0..=n−2, so k + 1 < 2n.
+        let first = unsafe { lerp_nodes(t.nodes(), k, f) };
+        // The constant lanes' optical depth (the base opacity at the midpoint).
+        let e = _mm256_mul_ps(_mm256_mul_ps(first[3], ell), splat(t.inv_unit));
+        if _mm256_movemask_ps(linear) == 0 {
+            let alpha = _mm256_sub_ps(splat(1.0), exp_neg(e));
+            return [
+                _mm256_mul_ps(first[0], alpha),
+                _mm256_mul_ps(first[1], alpha),
+                _mm256_mul_ps(first[2], alpha),
+                alpha,
+            ];
+        }
+        let a = extend_cum(t, uf, xf, linear, first);
+        // SAFETY: AVX2 (the caller's contract).
+        let b = unsafe { cum_at(t, ub, linear) };
+        // `PreTable::piece_od` on the linear lanes.
         let dt = _mm256_sub_ps(b[0], a[0]);
         let r = _mm256_div_ps(splat(1.0), _mm256_mul_ps(du, dt));
         let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(abs(r), splat(f32::INFINITY));
@@ -177,55 +238,24 @@ pub(super) mod avx2 {
             _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(dt, dt), r), ell),
             splat(t.inv_unit),
         );
-        let alpha = _mm256_sub_ps(splat(1.0), exp_neg(_mm256_max_ps(od, splat(0.0))));
+        let depth = _mm256_blendv_ps(_mm256_max_ps(od, splat(0.0)), e, is_const);
+        let alpha = _mm256_sub_ps(splat(1.0), exp_neg(depth));
         let inv = _mm256_mul_ps(_mm256_mul_ps(du, r), alpha);
-        let c = |ch: usize| {
-            let v = _mm256_mul_ps(_mm256_sub_ps(b[ch], a[ch]), inv);
-            _mm256_and_ps(clamp(v, splat(0.0), alpha), finite)
-        };
-        [c(1), c(2), c(3), _mm256_and_ps(alpha, finite)]
-    }
-
-    /// `PreTable::segment` per lane for the lanes of `valid`: (r, g, b, α).
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    unsafe fn segment(t: &PreTable, uf: V, ub: V, ell: V, valid: V) -> [V; 4] {
-        let du = _mm256_sub_ps(ub, uf);
-        let cells = _mm256_mul_ps(abs(du), splat(t.scale));
-        let is_const = _mm256_cmp_ps::<_CMP_LT_OQ>(cells, splat(0.5));
-        let linear = _mm256_andnot_ps(is_const, valid);
-        let mut out = [_mm256_setzero_ps(); 4];
-        if _mm256_movemask_ps(linear) != 0 {
-            // SAFETY: AVX2 (the caller's contract).
-            let (a, b) = unsafe { (cum_at(t, uf, linear), cum_at(t, ub, linear)) };
-            out = piece(t, &a, &b, du, ell);
-            // The scalar split test's first half (opacity over SPLIT_ALPHA); the scalar
-            // segment decides the rest for those lanes and gives these bits when it keeps one
-            // piece.
-            let split = _mm256_and_ps(
-                linear,
-                _mm256_cmp_ps::<_CMP_GT_OQ>(out[3], splat(SPLIT_ALPHA)),
-            );
-            let bits = _mm256_movemask_ps(split);
-            if bits != 0 {
-                split_lanes(t, bits, [uf, ub, ell], &mut out);
-            }
+        let mut out = [_mm256_blendv_ps(_mm256_and_ps(alpha, finite), alpha, is_const); 4];
+        for ch in 0..3 {
+            let v = _mm256_mul_ps(_mm256_sub_ps(b[ch + 1], a[ch + 1]), inv);
+            let lin = _mm256_and_ps(clamp(v, splat(0.0), alpha), finite);
+            out[ch] = _mm256_blendv_ps(lin, _mm256_mul_ps(first[ch], alpha), is_const);
         }
-        if _mm256_movemask_ps(_mm256_and_ps(is_const, valid)) != 0 {
-            let u = _mm256_mul_ps(splat(0.5), _mm256_add_ps(uf, ub));
-            // SAFETY: AVX2 (the caller's contract).
-            let s = unsafe { base_at(t, u) };
-            let e = _mm256_mul_ps(_mm256_mul_ps(s[3], ell), splat(t.inv_unit));
-            let alpha = _mm256_sub_ps(splat(1.0), exp_neg(e));
-            let c = [
-                _mm256_mul_ps(s[0], alpha),
-                _mm256_mul_ps(s[1], alpha),
-                _mm256_mul_ps(s[2], alpha),
-                alpha,
-            ];
-            for ch in 0..4 {
-                out[ch] = _mm256_blendv_ps(out[ch], c[ch], is_const);
-            }
+        // The scalar split test's first half (opacity over SPLIT_ALPHA); the scalar segment
+        // decides the rest for those lanes and gives these bits when it keeps one piece.
+        let split = _mm256_and_ps(
+            linear,
+            _mm256_cmp_ps::<_CMP_GT_OQ>(out[3], splat(SPLIT_ALPHA)),
+        );
+        let bits = _mm256_movemask_ps(split);
+        if bits != 0 {
+            split_lanes(t, bits, [uf, ub, ell], &mut out);
         }
         out
     }
@@ -273,47 +303,210 @@ pub(super) mod avx2 {
         *out = o.map(|a| unsafe { _mm256_loadu_ps(a.as_ptr()) });
     }
 
-    /// The real body over one row span, eight samples at a time; returns the fragments
-    /// composited. A span outside the band's buffers falls back to the scalar body.
+    /// Rust's `a.max(b)` per lane (a NaN operand loses).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn max_rs(a: V, b: V) -> V {
+        // MAXPS gives its second operand where either is NaN.
+        let m = _mm256_max_ps(b, a);
+        _mm256_blendv_ps(m, b, _mm256_cmp_ps::<_CMP_UNORD_Q>(a, a))
+    }
+
+    /// Rust's `a.min(b)` per lane (a NaN operand loses).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn min_rs(a: V, b: V) -> V {
+        let m = _mm256_min_ps(b, a);
+        _mm256_blendv_ps(m, b, _mm256_cmp_ps::<_CMP_UNORD_Q>(a, a))
+    }
+
+    /// `raster::row_span` of the eight grid rows y..y + 8, the same operations per lane: the
+    /// first and last columns per row and the bit mask of the rows that have a span.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(super) fn row_spans(t: &TetRaster, y: i32) -> ([i32; 8], [i32; 8], i32) {
+        let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let gy = _mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(y), lane));
+        let eps = splat(SPAN_EPS);
+        let mut xl = splat(t.bounds.x0 - SPAN_EPS);
+        let mut xr = splat(t.bounds.x1 + SPAN_EPS);
+        let mut bad = _mm256_setzero_ps();
+        for p in &t.pairs[..t.n_pairs.min(4)] {
+            let c = _mm256_add_ps(splat(p.c0), _mm256_mul_ps(splat(p.cy), gy));
+            let x = _mm256_mul_ps(neg(c), splat(p.inv));
+            if p.inv > 0.0 {
+                xl = max_rs(xl, _mm256_sub_ps(x, eps));
+            } else if p.inv < 0.0 {
+                xr = min_rs(xr, _mm256_add_ps(x, eps));
+            } else {
+                bad = _mm256_or_ps(bad, _mm256_cmp_ps::<_CMP_LE_OQ>(c, _mm256_setzero_ps()));
+            }
+        }
+        let nan = _mm256_or_ps(
+            _mm256_cmp_ps::<_CMP_UNORD_Q>(xl, xl),
+            _mm256_cmp_ps::<_CMP_UNORD_Q>(xr, xr),
+        );
+        let bad = _mm256_or_ps(_mm256_or_ps(bad, nan), _mm256_cmp_ps::<_CMP_GT_OQ>(xl, xr));
+        // `ceil_i`/`floor_i` are exact on −1e9..1e9.
+        let lo = _mm256_cvttps_epi32(_mm256_ceil_ps(max_rs(xl, splat(-1.0e9))));
+        let hi = _mm256_cvttps_epi32(_mm256_floor_ps(min_rs(xr, splat(1.0e9))));
+        let (mut a, mut b) = ([0i32; 8], [0i32; 8]);
+        // SAFETY: each array holds eight i32.
+        unsafe {
+            _mm256_storeu_si256(a.as_mut_ptr().cast(), lo);
+            _mm256_storeu_si256(b.as_mut_ptr().cast(), hi);
+        }
+        (a, b, !_mm256_movemask_ps(bad) & 0xff)
+    }
+
+    /// The real body over the rows `rows` (band-relative, inclusive) of `t`: row spans eight
+    /// rows at a time, cut into chunks for [`full_chunks`]; returns the fragments composited.
     ///
     /// # Safety
     /// The CPU must have AVX2.
     #[target_feature(enable = "avx2")]
-    pub unsafe fn full_row<P: Proj, const K: usize>(
-        row: &Row,
+    pub unsafe fn packed_tet<P: Proj, const K: usize>(
+        t: &TetRaster,
+        rows: (usize, usize),
         band: &mut Band,
         tab: &PreTable,
         h_near: f32,
     ) -> u64 {
-        let n = row.b.saturating_sub(row.a);
-        let len_ok = row.b <= band.stop.len()
-            && row.b <= band.ray_len.len()
-            && band.rgba.iter().all(|p| row.b <= p.len());
-        if !len_ok {
-            return super::super::raster::full_row::<P, K>(row, band, tab, h_near);
+        let mut chunks = [Chunk::default(); CHUNKS];
+        let mut nc = 0;
+        let mut count = 0u64;
+        let mut r = rows.0;
+        while r <= rows.1 {
+            let (lo, hi, mask) = row_spans(t, band.y0 + r as i32);
+            for l in (0..8.min(rows.1 + 1 - r)).filter(|l| mask & (1 << l) != 0) {
+                let row = r + l;
+                let Some((c0, c1)) = band.cols(lo[l], hi[l]) else {
+                    continue;
+                };
+                let a = row * band.w + c0;
+                let x = band.x0 + c0 as i32;
+                let gy = (band.y0 + row as i32) as f32;
+                let n = c1 + 1 - c0;
+                let mut o = 0;
+                while o < n {
+                    chunks[nc] = Chunk {
+                        k: (a + o) as u32,
+                        n: (n - o).min(4) as u32,
+                        gx: (x + o as i32) as f32,
+                        gy,
+                    };
+                    nc += 1;
+                    o += 4;
+                    if nc == CHUNKS {
+                        // SAFETY: AVX2 (this function's contract).
+                        count += unsafe { full_chunks::<P, K>(t, &chunks, band, tab, h_near) };
+                        nc = 0;
+                    }
+                }
+            }
+            r += 8;
         }
-        let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        if nc > 0 {
+            // SAFETY: AVX2 (this function's contract).
+            count += unsafe { full_chunks::<P, K>(t, &chunks[..nc], band, tab, h_near) };
+        }
+        count
+    }
+
+    /// Eight lanes of plane `p`: four from sample `k0` on (mask `m0`), four from `k1` (`m1`).
+    ///
+    /// # Safety
+    /// AVX2; the unmasked lanes lie inside the plane.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn load2(p: *const f32, k: [usize; 2], m: [__m128i; 2]) -> V {
+        // SAFETY: the caller's contract; masked-off lanes are not accessed.
+        unsafe {
+            _mm256_set_m128(
+                _mm_maskload_ps(p.add(k[1]), m[1]),
+                _mm_maskload_ps(p.add(k[0]), m[0]),
+            )
+        }
+    }
+
+    /// Stores the lanes of `v` that `load2` loads.
+    ///
+    /// # Safety
+    /// As for [`load2`].
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn store2(p: *mut f32, k: [usize; 2], m: [__m128i; 2], v: V) {
+        // SAFETY: the caller's contract; masked-off lanes are not accessed.
+        unsafe {
+            _mm_maskstore_ps(p.add(k[0]), m[0], _mm256_castps256_ps128(v));
+            _mm_maskstore_ps(p.add(k[1]), m[1], _mm256_extractf128_ps::<1>(v));
+        }
+    }
+
+    /// The real body over the chunks of one tet, two chunks (one per 128-bit half) at a time;
+    /// returns the fragments composited. Chunks outside the band's buffers fall back to the
+    /// scalar body.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn full_chunks<P: Proj, const K: usize>(
+        t: &TetRaster,
+        chunks: &[Chunk],
+        band: &mut Band,
+        tab: &PreTable,
+        h_near: f32,
+    ) -> u64 {
+        let len = band
+            .rgba
+            .iter()
+            .map(Vec::len)
+            .chain([band.stop.len(), band.ray_len.len()])
+            .min()
+            .unwrap_or(0);
+        if chunks.iter().any(|c| c.n > 4 || (c.k + c.n) as usize > len) {
+            return chunks
+                .iter()
+                .map(|c| raster::full_row::<P, K>(&c.row(t), band, tab, h_near))
+                .sum();
+        }
+        let f: [[V; 4]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| splat(t.faces[j][i])));
+        let u0 = t.u0.map(|x| splat(x));
+        let u1 = t.u1.map(|x| splat(x));
+        let lane = _mm256_setr_epi32(0, 1, 2, 3, 0, 1, 2, 3);
+        let lane_f = _mm256_cvtepi32_ps(lane);
         let one = splat(1.0);
         let mut count = 0u64;
-        let mut c = 0usize;
-        while c < n {
-            let k = row.a + c;
-            let left = (n - c).min(8) as i32;
-            let inb = _mm256_cmpgt_epi32(_mm256_set1_epi32(left), lane);
-            // SAFETY (all loads and stores below): lanes of `inb` are k..k + left ≤ row.b, inside
-            // every plane (checked above); masked-off lanes are not accessed.
+        for pair in chunks.chunks(2) {
+            let c0 = pair[0];
+            let c1 = pair.get(1).copied().unwrap_or(Chunk { n: 0, ..c0 });
+            let k = [c0.k as usize, c1.k as usize];
+            let inb = _mm256_cmpgt_epi32(
+                _mm256_set_m128i(_mm_set1_epi32(c1.n as i32), _mm_set1_epi32(c0.n as i32)),
+                lane,
+            );
+            let m = [
+                _mm256_castsi256_si128(inb),
+                _mm256_extracti128_si256::<1>(inb),
+            ];
+            // SAFETY (all loads and stores below): every chunk's unmasked lanes k..k + n lie
+            // inside every plane (checked above).
             let (al, stop) = unsafe {
                 (
-                    _mm256_maskload_ps(band.rgba[3].as_ptr().add(k), inb),
-                    _mm256_maskload_ps(band.stop.as_ptr().add(k), inb),
+                    load2(band.rgba[3].as_ptr(), k, m),
+                    load2(band.stop.as_ptr(), k, m),
                 )
             };
+            let gy = _mm256_set_m128(_mm_set1_ps(c1.gy), _mm_set1_ps(c0.gy));
             let gx = _mm256_add_ps(
-                splat(row.x_start),
-                _mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(c as i32), lane)),
+                _mm256_set_m128(_mm_set1_ps(c1.gx), _mm_set1_ps(c0.gx)),
+                lane_f,
             );
-            let face =
-                |j: usize| _mm256_add_ps(splat(row.base[j]), _mm256_mul_ps(splat(row.sx[j]), gx));
+            // As the scalar body: the row's base (c0 + cy·gy), then base + cx·gx.
+            let face = |j: usize| {
+                let base = _mm256_add_ps(f[0][j], _mm256_mul_ps(f[2][j], gy));
+                _mm256_add_ps(base, _mm256_mul_ps(f[1][j], gx))
+            };
             let mut hf = splat(h_near);
             for j in 0..K {
                 hf = _mm256_min_ps(face(j), hf);
@@ -326,13 +519,12 @@ pub(super) mod avx2 {
             let hit = _mm256_cmp_ps::<_CMP_GT_OQ>(hf, hb);
             let valid = _mm256_and_ps(_mm256_and_ps(live, hit), _mm256_castsi256_ps(inb));
             let bits = _mm256_movemask_ps(valid);
-            c += 8;
             if bits == 0 {
                 continue;
             }
             count += bits.count_ones() as u64;
             // SAFETY: as above.
-            let len = unsafe { _mm256_maskload_ps(band.ray_len.as_ptr().add(k), inb) };
+            let len = unsafe { load2(band.ray_len.as_ptr(), k, m) };
             let (wf, wb) = if P::PERSP {
                 let r = _mm256_div_ps(one, _mm256_mul_ps(hf, hb));
                 (_mm256_mul_ps(hb, r), _mm256_mul_ps(hf, r))
@@ -340,8 +532,10 @@ pub(super) mod avx2 {
                 (neg(hf), neg(hb))
             };
             let ell = _mm256_mul_ps(_mm256_sub_ps(wb, wf), len);
-            let uu0 = _mm256_add_ps(splat(row.ua), _mm256_mul_ps(splat(row.u0x), gx));
-            let uu1 = _mm256_add_ps(splat(row.ub), _mm256_mul_ps(splat(row.u1x), gx));
+            let ua = _mm256_add_ps(u0[0], _mm256_mul_ps(u0[2], gy));
+            let ub = _mm256_add_ps(u1[0], _mm256_mul_ps(u1[2], gy));
+            let uu0 = _mm256_add_ps(ua, _mm256_mul_ps(u0[1], gx));
+            let uu1 = _mm256_add_ps(ub, _mm256_mul_ps(u1[1], gx));
             let uf = _mm256_add_ps(uu0, _mm256_mul_ps(wf, uu1));
             let ubk = _mm256_add_ps(uu0, _mm256_mul_ps(wb, uu1));
             // SAFETY: AVX2 is enabled in this function.
@@ -351,13 +545,9 @@ pub(super) mod avx2 {
                 let p = band.rgba[ch].as_mut_ptr();
                 // SAFETY: as above.
                 unsafe {
-                    let old = if ch == 3 {
-                        al
-                    } else {
-                        _mm256_maskload_ps(p.add(k), inb)
-                    };
+                    let old = if ch == 3 { al } else { load2(p, k, m) };
                     let new = _mm256_add_ps(old, _mm256_mul_ps(tr, *s));
-                    _mm256_maskstore_ps(p.add(k), inb, _mm256_blendv_ps(old, new, valid));
+                    store2(p, k, m, _mm256_blendv_ps(old, new, valid));
                 }
             }
         }
@@ -446,6 +636,65 @@ mod tests {
             }
         }
         assert!(consts > 1000 && splits > 100, "{consts} {splits}");
+    }
+
+    /// The SIMD row spans are the scalar ones, row for row, on random small and large tets
+    /// seen in perspective.
+    #[test]
+    fn simd_row_spans_match_scalar() {
+        use super::super::frame::FrameGeom;
+        use super::super::raster::row_span;
+        use super::super::tet::{TetRaster, Vert};
+        use geom::{DVec3, Vec3};
+        if !available() {
+            eprintln!("no AVX2: nothing to compare");
+            return;
+        }
+        let cam = Camera {
+            position: DVec3::ZERO,
+            focal_point: DVec3::new(0.0, 0.0, -1.0),
+            ..Camera::default()
+        };
+        let proj = cam.tile_projection(64, 64, geom::Rect::new(0, 0, 64, 64), 0.1, 100.0);
+        let fg = FrameGeom::new(cam.view_matrix(), proj, false, (64, 64), 1.0, 0.1, 100.0).unwrap();
+        let mut state = 11u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+        };
+        let (mut rows, mut spans) = (0, 0);
+        for i in 0..400 {
+            let size = [0.02f32, 0.1, 0.6][i % 3];
+            let c = Vec3::new(next(), next(), -2.0 + next());
+            let v: [Vert; 4] = std::array::from_fn(|_| {
+                let p = c + Vec3::new(next(), next(), next()) * size;
+                Vert {
+                    p: p.into(),
+                    g: fg.to_grid(p),
+                    u: 0.0,
+                }
+            });
+            let Some(t) = TetRaster::new(&v, &fg) else {
+                continue;
+            };
+            let Some([_, y0, _, y1]) = t.bounds.samples() else {
+                continue;
+            };
+            for y in (y0..=y1).step_by(8) {
+                // SAFETY: AVX2 checked above.
+                let (lo, hi, mask) = unsafe { avx2::row_spans(&t, y) };
+                for l in 0..8 {
+                    let want = row_span(&t, (y + l as i32) as f32);
+                    let got = (mask >> l & 1 == 1).then_some((lo[l], hi[l]));
+                    assert_eq!(got, want, "tet {i} row {}", y + l as i32);
+                    rows += 1;
+                    spans += want.is_some() as u32;
+                }
+            }
+        }
+        assert!(spans > 1000 && rows > spans, "{spans} of {rows}");
     }
 
     fn scene() -> Scene {

@@ -37,10 +37,12 @@ const MAX_STEPS: usize = 96;
 /// Cumulative tables for one transfer function and one opacity unit distance.
 #[derive(Clone, Debug)]
 pub struct PreTable {
-    /// (r, g, b, opacity) at node k, u_k = k/(n−1).
-    pub(super) base: Vec<[f32; 4]>,
-    /// (T, K_r, K_g, K_b) at node k.
-    pub(super) cum: Vec<[f32; 4]>,
+    /// The base table (r, g, b, opacity) at nodes k = 0..n, u_k = k/(n−1), then the cumulative
+    /// table (T, K_r, K_g, K_b) at the same nodes: one allocation, so that one SIMD lookup
+    /// reads the base table for some lanes and the cumulative one for others.
+    nodes: Vec<[f32; 4]>,
+    /// n, the nodes per table.
+    n: usize,
     /// Prefix count of table cells with some opacity: cell k (between nodes k and k+1) is
     /// visible when base[k] or base[k+1] has opacity > 0.
     visible_prefix: Vec<u32>,
@@ -101,13 +103,39 @@ impl PreTable {
             let vis = base[k][3] > 0.0 || base[k + 1][3] > 0.0;
             visible_prefix.push(visible_prefix[k] + vis as u32);
         }
+        let mut nodes = base;
+        nodes.extend_from_slice(&cum);
         Some(PreTable {
-            base,
-            cum,
+            nodes,
+            n,
             visible_prefix,
             scale: (n - 1) as f32,
             inv_unit: 1.0 / unit_distance,
         })
+    }
+
+    /// Both tables: base at `0..n`, cumulative at `n..2n` (n = [`Self::len`]).
+    #[inline(always)]
+    pub(super) fn nodes(&self) -> &[[f32; 4]] {
+        &self.nodes
+    }
+
+    /// Nodes per table (at least 2).
+    #[inline(always)]
+    pub(super) fn len(&self) -> usize {
+        self.n
+    }
+
+    /// The base table: (r, g, b, opacity) at node k.
+    #[inline(always)]
+    pub(super) fn base(&self) -> &[[f32; 4]] {
+        &self.nodes[..self.n]
+    }
+
+    /// The cumulative table: (T, K_r, K_g, K_b) at node k.
+    #[inline(always)]
+    pub(super) fn cum(&self) -> &[[f32; 4]] {
+        &self.nodes[self.n..]
     }
 
     /// Whether some scalar in `lo..=hi` (normalized, clamped to 0..1) has non-zero opacity.
@@ -125,9 +153,10 @@ impl PreTable {
     #[inline(always)]
     fn base_at(&self, u: f32) -> [f32; 4] {
         let x = (u * self.scale).clamp(0.0, self.scale);
-        let k = (x as usize).min(self.base.len() - 2);
+        let base = self.base();
+        let k = (x as usize).min(base.len() - 2);
         let f = x - k as f32;
-        lerp4(&self.base[k], &self.base[k + 1], f)
+        lerp4(&base[k], &base[k + 1], f)
     }
 
     /// (T, K) at u, extended linearly outside 0..1.
@@ -135,13 +164,13 @@ impl PreTable {
     fn cum_at(&self, u: f32) -> [f32; 4] {
         let x = u * self.scale;
         if x <= 0.0 {
-            let s = &self.base[0];
+            let s = &self.base()[0];
             let d = u; // times the slope at the low end
             [d * s[3], d * s[0] * s[3], d * s[1] * s[3], d * s[2] * s[3]]
         } else if x >= self.scale {
-            let last = self.base.len() - 1;
-            let s = &self.base[last];
-            let c = &self.cum[last];
+            let last = self.n - 1;
+            let s = &self.base()[last];
+            let c = &self.cum()[last];
             let d = u - 1.0;
             [
                 c[0] + d * s[3],
@@ -150,9 +179,10 @@ impl PreTable {
                 c[3] + d * s[2] * s[3],
             ]
         } else {
-            let k = (x as usize).min(self.cum.len() - 2);
+            let cum = self.cum();
+            let k = (x as usize).min(cum.len() - 2);
             let f = x - k as f32;
-            lerp4(&self.cum[k], &self.cum[k + 1], f)
+            lerp4(&cum[k], &cum[k + 1], f)
         }
     }
 
