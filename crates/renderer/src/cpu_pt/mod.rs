@@ -45,6 +45,7 @@
 //! (premultiplied colour; nearest depth), so tiles still stitch exactly.
 //! [`CpuPtBackend::set_frame_budget`] picks the scale (1, ½, ¼) from the last frame's time.
 
+pub mod edge;
 pub mod frame;
 pub mod lines;
 pub mod opaque;

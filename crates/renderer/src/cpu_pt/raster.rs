@@ -161,7 +161,18 @@ pub(super) fn row_span(t: &TetRaster, gy: f32) -> Option<(i32, i32)> {
     if xl.is_nan() || xr.is_nan() || xl > xr {
         return None;
     }
-    Some((ceil_i(xl.max(-1.0e9)), floor_i(xr.min(1.0e9))))
+    clip_edges(t, gy, (ceil_i(xl.max(-1.0e9)), floor_i(xr.min(1.0e9))))
+}
+
+/// `span` of row `gy` cut exactly by the tet's edge-on faces (which the pixel test does not
+/// see, [`super::edge`]).
+#[inline(always)]
+pub(super) fn clip_edges(t: &TetRaster, gy: f32, span: (i32, i32)) -> Option<(i32, i32)> {
+    let mut span = span;
+    for e in &t.edges[..t.n_edges] {
+        span = e.clip_row(gy, span.0, span.1)?;
+    }
+    Some(span)
 }
 
 /// At most four consecutive samples of one row of a tet's span. The SIMD body packs two

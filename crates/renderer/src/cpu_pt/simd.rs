@@ -380,12 +380,15 @@ pub(super) mod avx2 {
             let (lo, hi, mask) = row_spans(t, band.y0 + r as i32);
             for l in (0..8.min(rows.1 + 1 - r)).filter(|l| mask & (1 << l) != 0) {
                 let row = r + l;
-                let Some((c0, c1)) = band.cols(lo[l], hi[l]) else {
+                let gy = (band.y0 + row as i32) as f32;
+                let Some((s0, s1)) = raster::clip_edges(t, gy, (lo[l], hi[l])) else {
+                    continue;
+                };
+                let Some((c0, c1)) = band.cols(s0, s1) else {
                     continue;
                 };
                 let a = row * band.w + c0;
                 let x = band.x0 + c0 as i32;
-                let gy = (band.y0 + row as i32) as f32;
                 let n = c1 + 1 - c0;
                 let mut o = 0;
                 while o < n {

@@ -8,6 +8,7 @@
 //! h_f > h_b. Clamping h_f to the near plane handles cells crossing it and the eye inside a
 //! cell (no entry face); raising h_b to an opaque surface cuts the segment exactly there.
 
+use super::edge::SilhouetteEdge;
 use super::frame::FrameGeom;
 use super::table::{ceil_i, floor_i};
 use geom::Vec3;
@@ -122,7 +123,17 @@ pub struct TetRaster {
     pub u0: [f32; 3],
     pub u1: [f32; 3],
     pub bounds: GridBox,
+    /// Faces seen edge-on, as silhouette edges (see [`super::edge`]).
+    pub edges: [SilhouetteEdge; 2],
+    pub n_edges: usize,
 }
+
+/// Faces whose normal is within this (relative, L1) of across the rays are tested for being
+/// seen edge-on ([`SilhouetteEdge::of_face`] decides); the rest are ordinary faces.
+const EDGE_ON_SCREEN: f32 = 1e-3;
+
+/// The h coefficients of an entry face that never limits a segment.
+const NO_LIMIT: [f32; 3] = [f32::MAX, 0.0, 0.0];
 
 impl TetRaster {
     /// Sets up a tet; None when degenerate (zero volume) or not visible in front of the eye.
@@ -162,8 +173,29 @@ impl TetRaster {
         let mut entry = [[0.0f32; 3]; 4];
         let mut exit = [[0.0f32; 3]; 4];
         let (mut ne, mut nx) = (0, 0);
-        for (n, a) in normals {
+        // Faces seen edge-on (their plane holds the rays) bound the silhouette as 2-D edges;
+        // their depth along the rays is undefined. (Perspective: only with every vertex in front
+        // of the eye, where the grid positions are projections.)
+        let all_front = fg.parallel || v.iter().all(|x| -x.p[2] > 0.0);
+        let mut edges = [SilhouetteEdge::default(); 2];
+        let mut n_edges = 0;
+        let l1 = |x: Vec3| x.x.abs() + x.y.abs() + x.z.abs();
+        for (i, (n, a)) in normals.into_iter().enumerate() {
             let e = n.dot(a);
+            // Cheap screen first: the rays nearly in the face's plane (its normal nearly
+            // across the view direction, or its plane nearly through the eye).
+            let maybe_edge_on = if fg.parallel {
+                n.z.abs() <= EDGE_ON_SCREEN * l1(n)
+            } else {
+                e.abs() <= EDGE_ON_SCREEN * l1(n) * l1(a)
+            };
+            if maybe_edge_on && all_front && n_edges < edges.len() {
+                if let Some(edge) = SilhouetteEdge::of_face(v, i) {
+                    edges[n_edges] = edge;
+                    n_edges += 1;
+                    continue;
+                }
+            }
             let is_entry = if fg.parallel { n.z >= 0.0 } else { e <= 0.0 };
             let h = fg.plane_h(n, e);
             if is_entry {
@@ -174,12 +206,17 @@ impl TetRaster {
                 nx += 1;
             }
         }
+        // An edge-on face is an entry face that never limits the segment (h_f is a minimum).
+        for _ in 0..n_edges {
+            entry[ne] = NO_LIMIT;
+            ne += 1;
+        }
         let mut faces = [[0.0f32; 3]; 4];
         faces[..ne].copy_from_slice(&entry[..ne]);
         faces[ne..].copy_from_slice(&exit[..nx]);
         let mut pairs = [SpanPair::default(); 4];
         let mut n_pairs = 0;
-        for i in 0..ne {
+        for i in 0..ne - n_edges {
             for j in ne..4 {
                 let d = faces[i][1] - faces[j][1];
                 pairs[n_pairs] = SpanPair {
@@ -198,6 +235,8 @@ impl TetRaster {
             u0,
             u1,
             bounds,
+            edges,
+            n_edges,
         })
     }
 }
