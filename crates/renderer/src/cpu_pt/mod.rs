@@ -13,7 +13,8 @@
 //!    than one global sort followed by binning in order); the work is still done once per
 //!    frame whatever the number of tiles.
 //! 4. Each band (a rayon task that owns its pixels: no atomics) first z-buffers the opaque
-//!    triangles (Lambert plus ambient headlight, [`crate::scene::shade`]), then composites its
+//!    triangles (Lambert plus ambient headlight, [`crate::scene::shade`]) and lines
+//!    ([`lines`], unlit, one sample wide), then composites its
 //!    tets front to back. For each sample it computes the tet's ray segment exactly from the
 //!    four face planes (see [`tet`]) — instead of Shirley–Tuchman triangles, which this is
 //!    equivalent to but exact per pixel — clamped to the near plane (cells crossing it, the eye
@@ -24,7 +25,10 @@
 //!    at most four samples ([`raster::Chunk`]) and two chunks — of the same row or of two
 //!    rows — go through the body per 8-lane AVX2 vector ([`simd`], run-time detected,
 //!    bit-for-bit the scalar body of [`raster::full_row`], which other CPUs use), so the
-//!    short rows of small tets still fill the lanes.
+//!    short rows of small tets still fill the lanes. A face seen edge-on (the rays in its
+//!    plane: axis views of grids) has no depth along the rays; it bounds the span as an exact
+//!    2-D edge instead, which gives each sample on it to one of the two tets sharing it
+//!    ([`edge`]).
 //!
 //! # Raw rates
 //! [`CpuPtBackend::set_raster_mode`] swaps the per-pixel body for a trivial one or none, and

@@ -1,6 +1,6 @@
 //! One frame on the sample grid, for all tiles at once: transform the points, classify the
 //! tets once and bin them into bands of rows; each band — one task, owning its pixels — sorts
-//! its tets front to back, z-buffers the opaque triangles and composites the tets.
+//! its tets front to back, z-buffers the opaque triangles and lines and composites the tets.
 
 use super::frame::{FrameGeom, Ortho, Persp, Proj};
 use super::lines::{raster_line, view_point, ScreenLine};
