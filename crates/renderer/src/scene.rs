@@ -19,8 +19,8 @@
 //! convention 1 − (1 − O)^(ℓ/u) is **not** used. Opaque triangles are shaded with a headlight
 //! (see [`shade`]), are opaque (α = 1) and end the ray: a segment that contains the surface is
 //! cut short at it. Lines are opaque too, unlit (their vertex colours), one sample wide: every
-backend, the reference included, covers the samples of a one-pixel-wide rectangle along the
-segment (lavapipe's strict lines; `cpu_pt::lines` has the rule).
+//! backend, the reference included, covers the samples of a one-pixel-wide rectangle along the
+//! segment (lavapipe's strict lines; `cpu_pt::lines` has the rule).
 
 use crate::backend::{OpaqueMesh, Piece};
 use crate::transfer::TransferFunction;
