@@ -34,6 +34,17 @@ pub struct Machine {
     pub cpu: String,
 }
 
+/// An f64 that may be JSON null (NaN or infinity when written).
+fn nan_f64<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// A list of f64 that may hold JSON nulls.
+fn nan_seq<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Vec<f64>, D::Error> {
+    let v = Vec::<Option<f64>>::deserialize(d)?;
+    Ok(v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+}
+
 /// One measured figure with its spread.
 #[derive(Serialize, Deserialize, Clone)]
 pub struct Case {
@@ -41,9 +52,15 @@ pub struct Case {
     pub name: String,
     /// The quantity and its unit, e.g. "frame_s" or "tets".
     pub unit: String,
+    /// Figures that are not numbers (a failed case's NaN) are written as JSON null and read
+    /// back as NaN.
+    #[serde(deserialize_with = "nan_seq")]
     pub runs: Vec<f64>,
+    #[serde(deserialize_with = "nan_f64")]
     pub median: f64,
+    #[serde(deserialize_with = "nan_f64")]
     pub min: f64,
+    #[serde(deserialize_with = "nan_f64")]
     pub max: f64,
     /// A reference figure to set beside it (paper, ParaView, a bound), with where it is from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -505,5 +522,24 @@ fn fmt(v: f64) -> String {
         format!("{v:.3}")
     } else {
         format!("{v:.4}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A failed case's NaN figures are written as null and read back as NaN (a merged run with
+    /// a failed case must not make full.json unreadable).
+    #[test]
+    fn null_figures_read_back_as_nan() {
+        let mut c = Case::from_runs("x", "s", vec![1.0, f64::NAN]);
+        c.median = f64::NAN;
+        let text = serde_json::to_string(&c).unwrap();
+        assert!(text.contains("null"), "{text}");
+        let back: Case = serde_json::from_str(&text).unwrap();
+        assert!(back.median.is_nan() && back.runs[1].is_nan());
+        assert_eq!(back.runs[0], 1.0);
+        assert_eq!(back.name, "x");
     }
 }

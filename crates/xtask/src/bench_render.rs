@@ -380,10 +380,12 @@ struct RateReport {
     full: BodyRun,
     trivial: BodyRun,
     skip: BodyRun,
-    setup_tets_per_s: f64,
-    fill_fragments_per_s: f64,
-    raw_frame_s: f64,
-    ratio_to_raw: f64,
+    // None (JSON null) where a rate is not measurable: its time difference was lost in the
+    // machine's noise (e.g. the trivial body's frame no slower than the skipped one).
+    setup_tets_per_s: Option<f64>,
+    fill_fragments_per_s: Option<f64>,
+    raw_frame_s: Option<f64>,
+    ratio_to_raw: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -425,15 +427,24 @@ fn raw_rates(root: &Path, label: &str, size: &str, frames: usize) -> Result<Vec<
             .kind("render_breakdown")
     };
     let one = |q: &str, unit: &str, v: f64| tag(Case::from_runs(name(q), unit, vec![v]));
-    Ok(vec![
+    let mut cases = vec![
         one("real frame", "s", r.full.frame_s),
         one("frame, body skipped", "s", r.skip.frame_s),
         one("frame, trivial body", "s", r.trivial.frame_s),
-        one("setup rate", "tets/s", r.setup_tets_per_s),
-        one("fill rate", "fragments/s", r.fill_fragments_per_s),
-        one("frame the raw rates predict", "s", r.raw_frame_s),
-        one("real / raw", "ratio", r.ratio_to_raw),
-    ])
+    ];
+    let rates = [
+        ("setup rate", "tets/s", r.setup_tets_per_s),
+        ("fill rate", "fragments/s", r.fill_fragments_per_s),
+        ("frame the raw rates predict", "s", r.raw_frame_s),
+        ("real / raw", "ratio", r.ratio_to_raw),
+    ];
+    for (q, unit, v) in rates {
+        match v.filter(|v| v.is_finite()) {
+            Some(v) => cases.push(one(q, unit, v)),
+            None => eprintln!("bench: raw cpu-pt {label} {size} {q}: not measurable in this run"),
+        }
+    }
+    Ok(cases)
 }
 
 /// Write a 2×2 wall of `w × h` tiles (display ranks 0..3, so it needs 4 ranks or more).
