@@ -4,10 +4,12 @@
 //! Every tet becomes one *slot* of five vertices `[T, a, b, c, d]` drawn as the fan
 //! (T,a,b), (T,b,c), (T,c,d), (T,d,a) by a fixed index pattern. Class 1 (one vertex projects
 //! inside the triangle of the others): T is that vertex, (a, b, c) the others, d = a (the
-//! fourth triangle is empty). Class 2 (two edges cross): T is the crossing point and a, c, b, d
-//! the hull in order. The thick vertex T carries the front point (eye space), the back point's
-//! eye depth and both scalars; the points along the view ray are found with perspective-correct
-//! parameters on the correct edges (not the screen-space ones, VTK's class-2 fault).
+//! fourth triangle is empty); where T lies on an edge (a face seen edge-on) the triangle on it
+//! is left out too, T standing in for its vertices, so no sliver is rasterized. Class 2 (two
+//! edges cross): T is the crossing point and a, c, b, d the hull in order. The thick vertex T
+//! carries the front point (eye space), the back point's eye depth and both scalars; the points
+//! along the view ray are found with perspective-correct parameters on the correct edges (not
+//! the screen-space ones, VTK's class-2 fault).
 
 use bytemuck::{Pod, Zeroable};
 use geom::{DMat4, DVec3, DVec4};
@@ -244,6 +246,35 @@ fn thick(p: DVec3, sp: f64, q: DVec3, sq: f64) -> PtVertex {
     }
 }
 
+/// Barycentric weight (relative to the projected triangle) below which the projected inner
+/// vertex counts as lying on the triangle's edge: far above f64 rounding of the projection,
+/// far below a pixel.
+const ON_EDGE: f64 = 1e-9;
+
+/// The class-1 slot: thick vertex `t` inside the silhouette triangle `v` (weights `l`, one per
+/// vertex of `v`), as the fan (t, v0, v1), (t, v1, v2), (t, v2, v0). Where `t` lies on an edge
+/// (a zero weight: the tet has a face seen edge-on) the triangle on that edge has no area; it
+/// is left out by repeating `t` (an exactly empty triangle), since its rounding to f32 and to
+/// the rasterizer's grid could otherwise leave a sliver that takes pixel centres on the edge
+/// from the neighbouring tet with a meaningless interpolated thickness.
+fn class1_fan(t: PtVertex, v: [PtVertex; 3], l: [f64; 3]) -> [PtVertex; 5] {
+    // Triangle (t, v[k], v[k+1]) is empty when the weight of the third vertex is zero.
+    let empty = |k: usize| l[(k + 2) % 3] == 0.0;
+    let Some(k) = (0..3).find(|&k| empty(k)) else {
+        return [t, v[0], v[1], v[2], v[0]];
+    };
+    // Start after the empty triangle: (t, s0, s1), (t, s1, s2), then two empty ones.
+    let s = [0, 1, 2].map(|j| v[(k + 1 + j) % 3]);
+    let mut slot = [t, s[0], s[1], s[2], t];
+    if empty((k + 2) % 3) {
+        slot[3] = t; // (t, s1, s2) is empty too
+    }
+    if empty((k + 1) % 3) {
+        slot[1] = t; // (t, s0, s1) is empty too
+    }
+    slot
+}
+
 /// Classifies one tet (all vertices in front of the eye) into a slot; `None` if it projects
 /// to no area.
 pub fn classify(c: &[Corner; 4], parallel: bool) -> Option<[PtVertex; 5]> {
@@ -264,10 +295,16 @@ pub fn classify(c: &[Corner; 4], parallel: bool) -> Option<[PtVertex; 5]> {
         if o == 0.0 {
             continue;
         }
-        let la = orient(q[b], q[d], q[i]) / o;
-        let lb = orient(q[d], q[a], q[i]) / o;
-        let ld = orient(q[a], q[b], q[i]) / o;
-        if la >= 0.0 && lb >= 0.0 && ld >= 0.0 {
+        let l = [
+            orient(q[b], q[d], q[i]) / o,
+            orient(q[d], q[a], q[i]) / o,
+            orient(q[a], q[b], q[i]) / o,
+        ];
+        if l.iter().all(|&x| x >= -ON_EDGE) {
+            // On an edge (within rounding): exactly on it, so that the tet sharing the face
+            // seen edge-on splits the shared screen edge at the same vertex.
+            let l = l.map(|x| if x <= ON_EDGE { 0.0 } else { x });
+            let [la, lb, ld] = l;
             // Perspective-correct barycentrics of the ray point on face (a, b, d).
             let m = [la / w[a], lb / w[b], ld / w[d]];
             let sum = m[0] + m[1] + m[2];
@@ -275,8 +312,7 @@ pub fn classify(c: &[Corner; 4], parallel: bool) -> Option<[PtVertex; 5]> {
             let p = c[a].0 * m[0] + c[b].0 * m[1] + c[d].0 * m[2];
             let s = c[a].1 * m[0] + c[b].1 * m[1] + c[d].1 * m[2];
             let t = thick(c[i].0, c[i].1, p, s);
-            let (va, vb, vd) = (silhouette(&c[a]), silhouette(&c[b]), silhouette(&c[d]));
-            return Some([t, va, vb, vd, va]);
+            return Some(class1_fan(t, [a, b, d].map(|k| silhouette(&c[k])), l));
         }
     }
     // Class 2: the pair of opposite edges whose projections cross.
@@ -350,6 +386,41 @@ mod tests {
             "{:?}",
             v[0]
         );
+    }
+
+    /// Screen areas (parallel: eye x, y) of the slot's four fan triangles.
+    fn fan_areas(v: &[PtVertex; 5]) -> [f64; 4] {
+        let p = v.map(|q| P2::new(f64::from(q.pos[0]), f64::from(q.pos[1])));
+        [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1]].map(|[a, b, c]| orient(p[a], p[b], p[c]))
+    }
+
+    #[test]
+    fn face_seen_edge_on_leaves_out_the_empty_triangle() {
+        // Parallel view down −z; face (A, B, M) lies in the plane y = 0, which holds the view
+        // direction: M projects onto the edge A–B. The ray through M leaves through face
+        // (A, B, C) at (1, 0, −4), the midpoint of A–B.
+        for dy in [0.0, 1e-13, -1e-13] {
+            let c = [
+                corner(0.0, 0.0, -3.0, 0.0),
+                corner(2.0, 0.0, -5.0, 0.0),
+                corner(1.0, 2.0, -4.0, 1.0),
+                corner(1.0, dy, -3.5, 2.0),
+            ];
+            let v = classify(&c, true).expect("visible");
+            assert_eq!((v[0].pos[2], v[0].zb), (-3.5, -4.0), "dy {dy}");
+            assert_eq!((v[0].sf, v[0].sb), (2.0, 0.0), "dy {dy}");
+            let areas = fan_areas(&v);
+            // Exactly two triangles, (M, B, C) and (M, C, A), each of area 1 (orient = 2);
+            // the other two repeat M (exactly empty, no sliver along A–B).
+            let nonzero: Vec<f64> = areas.into_iter().filter(|&a| a != 0.0).collect();
+            assert_eq!(nonzero.len(), 2, "dy {dy}: {areas:?}");
+            assert!(
+                nonzero.iter().all(|a| (a.abs() - 2.0).abs() < 1e-6),
+                "{areas:?}"
+            );
+            let repeats_m = v[1..].iter().filter(|q| **q == v[0]).count();
+            assert_eq!(repeats_m, 1, "dy {dy}: {v:?}");
+        }
     }
 
     #[test]
