@@ -5,6 +5,7 @@
 use geom::camera::Camera;
 use geom::{DVec3, Rect};
 use renderer::cpu_pt::CpuPtBackend;
+use renderer::reference::scenes::face_aligned_failures;
 use renderer::scene::shade;
 use renderer::transfer::{ColorMap, ColorSpace, PiecewiseFunction};
 use renderer::{Backend, FrameView, OpaqueMesh, Piece, Scene, TileImage, TransferFunction};
@@ -414,54 +415,11 @@ fn bad_input_is_an_error() {
     assert!(b.render(&s, &FrameView::single(cam, 8, 8)).is_err());
 }
 
-/// Beer–Lambert through a homogeneous grid of tets seen along its axes and from points on its
-/// diagonal planes: rays that lie exactly in tet faces (the Kuhn faces x = y, the grid planes)
-/// must be counted once, by exactly one of the two tets sharing the face.
+/// Rays lying in tet faces ([`face_aligned_failures`]): cpu-pt's edge-on faces give each such
+/// sample to exactly one of the two tets sharing the face (α to 5e−4, the grey to 2e−3).
 fn check_face_aligned_views(parallel: bool) {
-    let piece = cube_piece(4, -1.0, 1.0, |p| 0.5 + 0.1 * p.x);
-    let (o, unit) = (0.6, 0.8f32);
-    let s = scene(piece, constant_tf([0.2, 0.6, 1.0], o), unit);
-    let (w, h) = (49u32, 49u32);
-    let views = [
-        DVec3::new(0.0, 0.0, 5.0),
-        DVec3::new(0.0, 0.0, -5.0),
-        DVec3::new(5.0, 0.0, 0.0),
-        DVec3::new(0.0, -5.0, 0.0),
-        DVec3::new(3.0, 3.0, 3.0),
-    ];
-    for eye in views {
-        let mut cam = look(eye, DVec3::ZERO, 40.0);
-        if eye.x == 0.0 && eye.z == 0.0 {
-            cam.view_up = DVec3::Z;
-        }
-        cam.parallel = parallel;
-        cam.parallel_scale = 1.3;
-        let view = FrameView::single(cam, w, h);
-        let img = &render(&s, &view)[0];
-        let mut bad = Vec::new();
-        for j in 0..h {
-            for i in 0..w {
-                let (e, d) = cam.wall_ray(w, h, i as f64 + 0.5, j as f64 + 0.5);
-                let px = img.color[(j * w + i) as usize];
-                let want = match slab(e, d, -1.0, 1.0) {
-                    Some((a, b)) => 1.0 - (-(b - a.max(0.0)) * o / unit as f64).exp(),
-                    None => 0.0,
-                };
-                // Rays grazing the cube's outer faces may go either way.
-                let graze = slab(e, d, -1.0 - 1e-4, 1.0 + 1e-4).is_some()
-                    != slab(e, d, -1.0 + 1e-4, 1.0 - 1e-4).is_some();
-                if !graze && (px[3] as f64 - want).abs() > 5e-4 {
-                    bad.push((i, j, px[3], want));
-                }
-            }
-        }
-        assert!(
-            bad.is_empty(),
-            "eye {eye} parallel {parallel}: {} pixels wrong, e.g. {:?}",
-            bad.len(),
-            &bad[..bad.len().min(5)]
-        );
-    }
+    let fails = face_aligned_failures(&mut CpuPtBackend::new(), parallel, [5e-4, 2e-3]);
+    assert!(fails.is_empty(), "{}", fails.join("\n"));
 }
 
 #[test]

@@ -5,7 +5,7 @@
 use geom::camera::Camera;
 use geom::{DVec3, Rect};
 use renderer::reference::scenes::{
-    gray_tf, grid_piece, square_at_z, top_view, unit_tet, view, volume_scene,
+    face_aligned_failures, gray_tf, grid_piece, square_at_z, top_view, unit_tet, view, volume_scene,
 };
 use renderer::reference::ReferenceBackend;
 use renderer::{Backend, FrameView, Piece, Scene, TileImage};
@@ -273,96 +273,17 @@ fn tiles_stitch_to_the_whole_wall() {
     assert!(covered > 600, "{covered}");
 }
 
-/// Where the ray o + t·d (|d| = 1) is inside the box [lo, hi]³: (t_in, t_out).
-fn slab(o: DVec3, d: DVec3, lo: f64, hi: f64) -> Option<(f64, f64)> {
-    let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
-    for a in 0..3 {
-        let (p, q) = ((lo - o[a]) / d[a], (hi - o[a]) / d[a]);
-        t0 = t0.max(p.min(q));
-        t1 = t1.min(p.max(q));
-    }
-    (t0 < t1).then_some((t0, t1))
-}
-
-/// Rays lying in tet faces: the Kuhn-split cube [−1, 1]³ (4³ cubes, constant opacity 0.6,
-/// unit distance 0.8) seen down the axes and the diagonal from distance 5 (parallel: the
-/// planes x = y etc. contain the view direction; perspective: the eye lies on the grid planes
-/// x = 0, y = 0, or on x = y = z). Each face-aligned ray must be counted by exactly one of the
-/// two tets sharing the face: α = 1 − exp(−ℓ·0.6/0.8) with ℓ the ray's length in the cube
-/// (slabs), to 1e−6, and the premultiplied grey (the scalar, linear along the ray) in closed
-/// form, to 5e−5 (the reference's convergence); doubling a tet or dropping one errs by > 1e−2.
-/// Rays within 1e−4 of the cube's outer faces are left out.
+/// Rays lying in tet faces ([`face_aligned_failures`]): α exact to 1e−6, the grey to 5e−5 (the
+/// reference's convergence).
 #[test]
 fn rays_in_tet_faces_count_once() {
-    let (o, u) = (0.6, 0.8f32);
-    let piece = grid_piece(4, [-1.0; 3], [1.0; 3], |p| 0.5 + 0.1 * p[0]);
-    let scene = volume_scene(piece, gray_tf(&[(0.0, o), (1.0, o)]), u);
-    let (w, h) = (49u32, 49u32);
-    // Alpha is exact; the colour integral converges to the reference's tolerance.
-    let tol = [1e-6, 5e-5];
     let mut fails = Vec::new();
     for parallel in [true, false] {
-        for eye in [
-            DVec3::new(0.0, 0.0, 5.0),
-            DVec3::new(0.0, 0.0, -5.0),
-            DVec3::new(5.0, 0.0, 0.0),
-            DVec3::new(0.0, -5.0, 0.0),
-            DVec3::new(3.0, 3.0, 3.0),
-        ] {
-            let cam = Camera {
-                position: eye,
-                focal_point: DVec3::ZERO,
-                view_up: if eye.x == 0.0 && eye.z == 0.0 {
-                    DVec3::Z
-                } else {
-                    DVec3::Y
-                },
-                view_angle: 40.0,
-                parallel,
-                parallel_scale: 1.3,
-            };
-            let img = &render(&scene, &FrameView::single(cam, w, h))[0];
-            let mut bad = 0;
-            let mut in_cube = 0;
-            for j in 0..h {
-                for i in 0..w {
-                    let (e, d) = cam.wall_ray(w, h, f64::from(i) + 0.5, f64::from(j) + 0.5);
-                    let graze = slab(e, d, -1.0 - 1e-4, 1.0 + 1e-4).is_some()
-                        != slab(e, d, -1.0 + 1e-4, 1.0 - 1e-4).is_some();
-                    if graze {
-                        continue;
-                    }
-                    // Grey = the scalar 0.5 + 0.1·x = c0 + c1·t from the entry, so
-                    // C = c0·α + c1·(1 − e^(−τL)(1 + τL))/τ.
-                    let tau = o / f64::from(u);
-                    let want = slab(e, d, -1.0, 1.0).map_or([0.0; 2], |(a, b)| {
-                        in_cube += 1;
-                        let (t0, len) = (a.max(0.0), b - a.max(0.0));
-                        let ext = (-tau * len).exp();
-                        let (c0, c1) = (0.5 + 0.1 * (e.x + d.x * t0), 0.1 * d.x);
-                        let alpha = 1.0 - ext;
-                        [
-                            alpha,
-                            c0 * alpha + c1 * (1.0 - ext * (1.0 + tau * len)) / tau,
-                        ]
-                    });
-                    let px = img.color[(j * w + i) as usize];
-                    let got = [f64::from(px[3]), f64::from(px[0])];
-                    if (0..2).any(|k| got[k].is_nan() || (got[k] - want[k]).abs() > tol[k]) {
-                        bad += 1;
-                        if bad <= 3 {
-                            fails.push(format!(
-                                "{eye} par {parallel} ({i},{j}): {got:?} vs {want:?}"
-                            ));
-                        }
-                    }
-                }
-            }
-            assert!(in_cube > 600, "{eye}: the cube covers {in_cube} pixels");
-            if bad > 0 {
-                fails.push(format!("eye {eye} parallel {parallel}: {bad} pixels wrong"));
-            }
-        }
+        fails.extend(face_aligned_failures(
+            &mut ReferenceBackend::new(),
+            parallel,
+            [1e-6, 5e-5],
+        ));
     }
     assert!(fails.is_empty(), "{}", fails.join("\n"));
 }

@@ -5,9 +5,9 @@
 //! default centroid sort.
 
 use geom::camera::Camera;
-use geom::{Aabb, DVec3, Rect};
+use geom::{Aabb, Rect};
 use renderer::imagecmp::{check, compare, Rgba8Image, Thresholds};
-use renderer::reference::scenes::{gray_tf, grid_piece, volume_scene};
+use renderer::reference::scenes::face_aligned_failures;
 use renderer::reference::ReferenceBackend;
 use renderer::transfer::{default_unit_distance, ColorMap, ColorSpace, PiecewiseFunction};
 use renderer::vulkan::VulkanBackend;
@@ -358,103 +358,12 @@ fn footprint_is_the_projected_piece_inside_the_tile() {
     }
 }
 
-/// Where the ray o + t·d (|d| = 1) is inside the box [lo, hi]³: (t_in, t_out).
-fn slab(o: DVec3, d: DVec3, lo: f64, hi: f64) -> Option<(f64, f64)> {
-    let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
-    for a in 0..3 {
-        let (p, q) = ((lo - o[a]) / d[a], (hi - o[a]) / d[a]);
-        t0 = t0.max(p.min(q));
-        t1 = t1.min(p.max(q));
-    }
-    (t0 < t1).then_some((t0, t1))
-}
-
-/// The Kuhn-split cube [−1, 1]³ (4³ cubes) with constant opacity `o` and unit distance `u`,
-/// seen down the axes and a diagonal, so that many rays lie exactly in tet faces (x = y planes
-/// contain the view direction in parallel; in perspective the eye lies on the grid planes
-/// x = 0, y = 0, or on x = y = z): every pixel's alpha against 1 − exp(−ℓ·o/u), ℓ the ray's
-/// length in the cube computed by slabs, and its premultiplied grey (the scalar 0.5 + 0.1·x,
-/// linear along the ray) in closed form, to within `tol`; pixels whose ray grazes the cube's
-/// outer faces (within 1e−4) are left out. Returns the failures, as text. (The scenes of
-/// cpu-pt's `check_face_aligned_views`.)
-fn face_aligned_failures(b: &mut dyn Backend, parallel: bool, tol: f64) -> Vec<String> {
-    let (o, u) = (0.6, 0.8f32);
-    let piece = grid_piece(4, [-1.0; 3], [1.0; 3], |p| 0.5 + 0.1 * p[0]);
-    let s = volume_scene(piece, gray_tf(&[(0.0, o), (1.0, o)]), u);
-    let (w, h) = (49u32, 49u32);
-    let mut fails = Vec::new();
-    for eye in [
-        DVec3::new(0.0, 0.0, 5.0),
-        DVec3::new(0.0, 0.0, -5.0),
-        DVec3::new(5.0, 0.0, 0.0),
-        DVec3::new(0.0, -5.0, 0.0),
-        DVec3::new(3.0, 3.0, 3.0),
-    ] {
-        let view_up = if eye.x == 0.0 && eye.z == 0.0 {
-            DVec3::Z
-        } else {
-            DVec3::Y
-        };
-        let cam = Camera {
-            position: eye,
-            focal_point: DVec3::ZERO,
-            view_up,
-            view_angle: 40.0,
-            parallel,
-            parallel_scale: 1.3,
-        };
-        let img = render(b, &s, &FrameView::single(cam, w, h)).remove(0);
-        let mut bad = Vec::new();
-        let mut worst = 0.0f64;
-        for j in 0..h {
-            for i in 0..w {
-                let (e, d) = cam.wall_ray(w, h, f64::from(i) + 0.5, f64::from(j) + 0.5);
-                // (α, premultiplied grey): the grey is the scalar 0.5 + 0.1·x, linear along
-                // the ray, c(t) = c0 + c1·t from the entry: C = c0·α + c1·(1 − e^(−τL)(1 + τL))/τ.
-                let tau = o / f64::from(u);
-                let want = slab(e, d, -1.0, 1.0).map_or([0.0; 2], |(a, b)| {
-                    let (t0, len) = (a.max(0.0), b - a.max(0.0));
-                    let ext = (-tau * len).exp();
-                    let (c0, c1) = (0.5 + 0.1 * (e.x + d.x * t0), 0.1 * d.x);
-                    let alpha = 1.0 - ext;
-                    [
-                        alpha,
-                        c0 * alpha + c1 * (1.0 - ext * (1.0 + tau * len)) / tau,
-                    ]
-                });
-                let graze = slab(e, d, -1.0 - 1e-4, 1.0 + 1e-4).is_some()
-                    != slab(e, d, -1.0 + 1e-4, 1.0 - 1e-4).is_some();
-                let px = img.color[(j * w + i) as usize];
-                let err = (f64::from(px[3]) - want[0])
-                    .abs()
-                    .max((f64::from(px[0]) - want[1]).abs());
-                let bad_px = px.iter().any(|c| !c.is_finite()) || err > tol;
-                if !graze && bad_px {
-                    bad.push((i, j, [px[0], px[3]], want));
-                }
-                if !graze {
-                    worst = worst.max(err);
-                }
-            }
-        }
-        eprintln!("eye {eye} parallel {parallel}: max error (alpha, grey) {worst:.2e}");
-        if !bad.is_empty() {
-            fails.push(format!(
-                "eye {eye} parallel {parallel}: {} pixels wrong, e.g. {:?}",
-                bad.len(),
-                &bad[..bad.len().min(5)]
-            ));
-        }
-    }
-    fails
-}
-
 /// Tolerance of [`face_aligned_failures`] on Vulkan (measured on lavapipe's RGBA32F target:
 /// alpha within 2e−6, constant opacity being integrated in closed form; grey within 5.3e−4 in
 /// perspective, from the bilinear ψ table of the colour integral). The margin is for devices
 /// that get an RGBA16F target (half an ulp near 0.8 is 2.4e−4, rounded at each of the ≈ 10
 /// tets blended along a ray). A ray dropping or doubling a tet errs by > 1e−2.
-const FACE_ALIGNED_TOL: f64 = 2e-3;
+const FACE_ALIGNED_TOL: [f64; 2] = [2e-3, 2e-3];
 
 #[test]
 fn rays_in_tet_faces_parallel() {

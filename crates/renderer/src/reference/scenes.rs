@@ -1,6 +1,6 @@
 //! Small scenes with known answers, shared by the image tests of every backend.
 
-use crate::backend::{FrameView, OpaqueMesh, Piece};
+use crate::backend::{Backend, FrameView, OpaqueMesh, Piece};
 use crate::scene::Scene;
 use crate::transfer::{ColorMap, ColorSpace, PiecewiseFunction, TransferFunction};
 use geom::camera::Camera;
@@ -147,4 +147,103 @@ pub fn accuracy_tfs(lo: f64, hi: f64) -> [(&'static str, TransferFunction); 3] {
     opaque.rescale(lo, hi);
     opaque.opacity = PiecewiseFunction::from_points(&[(lo, 0.0), (at(0.2), 1.0), (hi, 1.0)]);
     [("smooth", smooth), ("sharp", sharp), ("opaque", opaque)]
+}
+
+/// Where the ray o + t·d is inside the box [lo, hi]³: (t_in, t_out), or None.
+pub fn box_chord(o: DVec3, d: DVec3, lo: f64, hi: f64) -> Option<(f64, f64)> {
+    let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+    for a in 0..3 {
+        let (p, q) = ((lo - o[a]) / d[a], (hi - o[a]) / d[a]);
+        t0 = t0.max(p.min(q));
+        t1 = t1.min(p.max(q));
+    }
+    (t0 < t1).then_some((t0, t1))
+}
+
+/// Rays lying in tet faces, for any backend: the Kuhn-split cube [−1, 1]³ (4³ cubes, constant
+/// opacity 0.6, unit distance 0.8, scalar 0.5 + 0.1·x shown as grey) at 49×49, seen from
+/// distance 5 down ±z, +x, −y and from (3, 3, 3) — in parallel projection the planes x = y etc.
+/// contain the view direction, in perspective the eye lies on grid planes. Each such ray must be
+/// counted by exactly one of the two tets sharing the face: every pixel's α against
+/// 1 − exp(−ℓ·0.6/0.8), ℓ the ray's length in the cube, within `tol[0]`, and its premultiplied
+/// grey (linear along the ray) in closed form within `tol[1]`; a NaN fails; rays within 1e−4 of
+/// the cube's outer faces are left out. Doubling a tet or dropping one errs by more than 1e−2.
+/// Returns the failures as text (empty: all right).
+pub fn face_aligned_failures(b: &mut dyn Backend, parallel: bool, tol: [f64; 2]) -> Vec<String> {
+    let (o, u) = (0.6, 0.8f32);
+    let piece = grid_piece(4, [-1.0; 3], [1.0; 3], |p| 0.5 + 0.1 * p[0]);
+    let s = volume_scene(piece, gray_tf(&[(0.0, o), (1.0, o)]), u);
+    let (w, h) = (49u32, 49u32);
+    let tau = o / f64::from(u);
+    let mut fails = Vec::new();
+    for eye in [
+        DVec3::new(0.0, 0.0, 5.0),
+        DVec3::new(0.0, 0.0, -5.0),
+        DVec3::new(5.0, 0.0, 0.0),
+        DVec3::new(0.0, -5.0, 0.0),
+        DVec3::new(3.0, 3.0, 3.0),
+    ] {
+        let cam = Camera {
+            position: eye,
+            focal_point: DVec3::ZERO,
+            view_up: if eye.x == 0.0 && eye.z == 0.0 {
+                DVec3::Z
+            } else {
+                DVec3::Y
+            },
+            view_angle: 40.0,
+            parallel,
+            parallel_scale: 1.3,
+        };
+        let img = match b.render(&s, &FrameView::single(cam, w, h)) {
+            Ok((mut tiles, _)) if !tiles.is_empty() => tiles.remove(0),
+            Ok(_) => {
+                fails.push(format!("eye {eye}: no tile"));
+                continue;
+            }
+            Err(e) => {
+                fails.push(format!("eye {eye}: {}: {e}", b.name()));
+                continue;
+            }
+        };
+        let (mut bad, mut in_cube) = (Vec::new(), 0);
+        for j in 0..h {
+            for i in 0..w {
+                let (e, d) = cam.wall_ray(w, h, f64::from(i) + 0.5, f64::from(j) + 0.5);
+                let graze = box_chord(e, d, -1.0 - 1e-4, 1.0 + 1e-4).is_some()
+                    != box_chord(e, d, -1.0 + 1e-4, 1.0 - 1e-4).is_some();
+                if graze {
+                    continue;
+                }
+                // Grey = c0 + c1·t from the entry: C = c0·α + c1·(1 − e^(−τL)(1 + τL))/τ.
+                let want = box_chord(e, d, -1.0, 1.0).map_or([0.0; 2], |(a, b)| {
+                    in_cube += 1;
+                    let (t0, len) = (a.max(0.0), b - a.max(0.0));
+                    let ext = (-tau * len).exp();
+                    let (c0, c1) = (0.5 + 0.1 * (e.x + d.x * t0), 0.1 * d.x);
+                    let alpha = 1.0 - ext;
+                    [
+                        alpha,
+                        c0 * alpha + c1 * (1.0 - ext * (1.0 + tau * len)) / tau,
+                    ]
+                });
+                let px = img.color[(j * w + i) as usize];
+                let got = [f64::from(px[3]), f64::from(px[0])];
+                if (0..2).any(|k| got[k].is_nan() || (got[k] - want[k]).abs() > tol[k]) {
+                    bad.push(format!("({i},{j}) {got:?} vs {want:?}"));
+                }
+            }
+        }
+        if in_cube <= 600 {
+            fails.push(format!("eye {eye}: the cube covers only {in_cube} pixels"));
+        }
+        if !bad.is_empty() {
+            fails.push(format!(
+                "eye {eye} parallel {parallel}: {} pixels wrong, e.g. {}",
+                bad.len(),
+                bad[..bad.len().min(3)].join(", ")
+            ));
+        }
+    }
+    fails
 }
