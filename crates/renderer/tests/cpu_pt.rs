@@ -5,7 +5,7 @@
 use geom::camera::Camera;
 use geom::{DVec3, Rect};
 use renderer::cpu_pt::CpuPtBackend;
-use renderer::reference::scenes::face_aligned_failures;
+use renderer::reference::scenes::{box_chord, face_aligned_failures};
 use renderer::scene::shade;
 use renderer::transfer::{ColorMap, ColorSpace, PiecewiseFunction};
 use renderer::{Backend, FrameView, OpaqueMesh, Piece, Scene, TileImage, TransferFunction};
@@ -74,17 +74,6 @@ fn scene(piece: Piece, tf: TransferFunction, unit: f32) -> Scene {
 fn render(scene: &Scene, view: &FrameView) -> Vec<TileImage> {
     let mut b = CpuPtBackend::new();
     b.render(scene, view).expect("renders").0
-}
-
-/// Where the ray o + t·d (|d| = 1) is inside the box [lo, hi]³: (t_in, t_out).
-fn slab(o: DVec3, d: DVec3, lo: f64, hi: f64) -> Option<(f64, f64)> {
-    let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
-    for a in 0..3 {
-        let (p, q) = ((lo - o[a]) / d[a], (hi - o[a]) / d[a]);
-        t0 = t0.max(p.min(q));
-        t1 = t1.min(p.max(q));
-    }
-    (t0 < t1).then_some((t0, t1))
 }
 
 fn look(position: DVec3, focal: DVec3, angle: f64) -> Camera {
@@ -165,7 +154,7 @@ fn check_homogeneous_cube(cam: Camera, near_far: Option<(f64, f64)>) {
             let (eye, d) = cam.wall_ray(w, h, i as f64 + 0.5, j as f64 + 0.5);
             let px = img.color[(j * w + i) as usize];
             let t_near = near / d.dot(dir);
-            let want = match slab(eye, d, -1.0, 1.0) {
+            let want = match box_chord(eye, d, -1.0, 1.0) {
                 Some((a, b)) if b > t_near => {
                     hit += 1;
                     1.0 - (-(b - a.max(t_near)) * o / unit as f64).exp()
@@ -236,11 +225,11 @@ fn opaque_cube_inside_translucent_volume() {
         for i in 0..w {
             let (eye, d) = cam.wall_ray(w, h, i as f64 + 0.5, j as f64 + 0.5);
             let px = img.color[(j * w + i) as usize];
-            let Some((a, b)) = slab(eye, d, -1.0, 1.0) else {
+            let Some((a, b)) = box_chord(eye, d, -1.0, 1.0) else {
                 assert!(px[3] < 1e-5, "({i},{j}) {px:?}");
                 continue;
             };
-            let (stop, surf) = match slab(eye, d, -c as f64, c as f64) {
+            let (stop, surf) = match box_chord(eye, d, -c as f64, c as f64) {
                 Some((t, _)) => {
                     // The face hit: the axis whose slab entry is t.
                     let p = eye + d * t;
@@ -257,7 +246,9 @@ fn opaque_cube_inside_translucent_volume() {
             };
             // Skip rays that graze the opaque cube's silhouette.
             let (outer, inner) = (c as f64 + 0.02, c as f64 - 0.02);
-            if slab(eye, d, -outer, outer).is_some() != slab(eye, d, -inner, inner).is_some() {
+            if box_chord(eye, d, -outer, outer).is_some()
+                != box_chord(eye, d, -inner, inner).is_some()
+            {
                 continue;
             }
             let alpha = 1.0 - (-(stop - a) * o / unit as f64).exp();
