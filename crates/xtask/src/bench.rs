@@ -395,6 +395,24 @@ fn load_full(root: &Path) -> Result<SuiteResult> {
     serde_json::from_str(&text).with_context(|| format!("{}: not a {SCHEMA} file", path.display()))
 }
 
+/// Merges finished partial results (`--merge-file`) into bench/results/full.json, each in
+/// turn as `--merge` would, then regenerates BENCHMARKS.md and the plots.
+pub fn merge_files(root: &Path, files: &[PathBuf]) -> Result<()> {
+    for f in files {
+        let text =
+            std::fs::read_to_string(f).with_context(|| format!("cannot read {}", f.display()))?;
+        let r: SuiteResult = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a {SCHEMA} file", f.display()))?;
+        if r.quick {
+            bail!("{}: a --quick run; only full runs are merged", f.display());
+        }
+        merge_into_full(root, &r.cases)?;
+        eprintln!("bench: merged {} cases from {}", r.cases.len(), f.display());
+    }
+    crate::plots::draw_all(root, &load_full(root)?.cases, &root.join("bench/plots"))?;
+    write_markdown(root)
+}
+
 /// Replace, in bench/results/full.json, every case of the kinds in `fresh` (but the baseline)
 /// by the fresh ones.
 fn merge_into_full(root: &Path, fresh: &[Case]) -> Result<()> {

@@ -48,6 +48,11 @@ enum Task {
         /// BENCHMARKS.md and the plots from the merged results.
         #[arg(long, requires = "only")]
         merge: bool,
+        /// Merge these finished partial results (bench/tmp/only-*.json, e.g. from a run in
+        /// another worktree) into bench/results/full.json the same way, regenerate BENCHMARKS.md
+        /// and the plots, and run nothing.
+        #[arg(long, value_delimiter = ',', conflicts_with_all = ["quick", "only", "merge"])]
+        merge_file: Vec<std::path::PathBuf>,
     },
     /// Only install the Debian packages the project needs.
     Setup,
@@ -73,7 +78,12 @@ fn main() -> Result<()> {
             setup::ensure_packages()?;
             test()
         }
-        Task::Bench { quick, only, merge } => bench::run_suite(&root, quick, &only, merge),
+        Task::Bench { merge_file, .. } if !merge_file.is_empty() => {
+            bench::merge_files(&root, &merge_file)
+        }
+        Task::Bench {
+            quick, only, merge, ..
+        } => bench::run_suite(&root, quick, &only, merge),
     }
 }
 
