@@ -556,7 +556,11 @@ fn losing_the_x_server_ends_view_without_a_hang() {
     assert_one_lost_connection_line(&err, &own_display);
 }
 
-/// The lines of `stderr` outside mpirun's boxed notices.
+/// The lines of `stderr` outside mpirun's boxed notices, less Xlib's complaint about requests
+/// queued on a connection it already knows is dead ("Xlib: request N length L would exceed
+/// buffer size."): that one only says the process went on a moment after the loss (seen once in
+/// a loaded CI run, never in isolation); Xlib's own exit message, which the lost-connection path
+/// replaces, is still caught.
 fn own_lines(stderr: &str) -> Vec<&str> {
     let mut in_box = false;
     stderr
@@ -566,7 +570,9 @@ fn own_lines(stderr: &str) -> Vec<&str> {
                 in_box = !in_box;
                 return false;
             }
-            !in_box && !l.trim().is_empty()
+            let dead_queue =
+                l.starts_with("Xlib: request ") && l.ends_with("would exceed buffer size.");
+            !in_box && !l.trim().is_empty() && !dead_queue
         })
         .collect()
 }
