@@ -4,6 +4,12 @@ use clap::Parser;
 use tools::{cli, demo, display_cmd, job, launch, meshcmd, partcmd, render, wall};
 
 fn main() {
+    // hwloc's GL plugin opens $DISPLAY while MPI starts (also in a singleton's own daemon) and
+    // Xlib exits the process if that connection breaks; Tessera needs no GPU topology from it.
+    // Set before any thread starts; a user's own HWLOC_COMPONENTS is kept.
+    if std::env::var_os("HWLOC_COMPONENTS").is_none() {
+        std::env::set_var("HWLOC_COMPONENTS", "-gl");
+    }
     let cli = cli::Cli::parse();
     let code = match run(cli) {
         Ok(()) => 0,
