@@ -8,6 +8,9 @@
 //! the stand-in never leaves the rank's box, and the compositor's visibility order still holds.
 
 use geom::{Aabb, DVec3};
+// Each cell's six tetrahedra (Freudenthal/Kuhn, by corner number x + 2y + 4z): neighbouring
+// cells cut their shared faces the same way, so the tetrahedra form a conforming mesh.
+use renderer::reference::scenes::KUHN as CELL_TETS;
 use renderer::Piece;
 
 /// About how many tetrahedra a rank's stand-in has.
@@ -15,18 +18,6 @@ pub const INTERACTIVE_TETS: usize = 12_000;
 
 /// Barycentric tolerance for a node on a tetrahedron's face or edge.
 const INSIDE_EPS: f64 = 1e-7;
-
-/// Each cell's six tetrahedra (Freudenthal: the paths from corner 0 to corner 7 along the
-/// axes, in every order), by corner number `x + 2y + 4z`. Neighbouring cells cut their shared
-/// faces the same way, so the tetrahedra form a conforming mesh.
-const CELL_TETS: [[usize; 4]; 6] = [
-    [0, 1, 3, 7],
-    [0, 1, 5, 7],
-    [0, 2, 3, 7],
-    [0, 2, 6, 7],
-    [0, 4, 5, 7],
-    [0, 4, 6, 7],
-];
 
 /// A regular grid of `cells[a]` cells along axis `a` from `origin` with cell size `step`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -167,7 +158,10 @@ pub fn coarse_piece(piece: &Piece, kd_box: Aabb, target_tets: usize) -> Piece {
         }
     }
     for (k, j, i) in iter3(grid.cells) {
-        let corner = |c: usize| slot[grid.index([i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2)])];
+        let corner = |c: u32| {
+            let c = c as usize;
+            slot[grid.index([i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2)])]
+        };
         for tet in CELL_TETS {
             let ids = tet.map(corner);
             if ids.iter().all(|&s| s != u32::MAX) {
@@ -202,9 +196,10 @@ mod tests {
         }
         for (k, j, i) in iter3(g.cells) {
             for tet in CELL_TETS {
-                p.tets.push(
-                    tet.map(|c| g.index([i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2)]) as u32),
-                );
+                p.tets.push(tet.map(|c| {
+                    let c = c as usize;
+                    g.index([i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2)]) as u32
+                }));
             }
         }
         p

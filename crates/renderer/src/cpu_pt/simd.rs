@@ -560,28 +560,13 @@ pub(super) mod avx2 {
 
 #[cfg(test)]
 mod tests {
+    use super::super::table::tests::peaked_tf as sharp_tf;
     use super::super::table::{PreTable, TABLE_SIZE};
     use super::super::{CpuPtBackend, PixelBody, RasterMode};
     use super::*;
     use crate::backend::{Backend, FrameView, Piece};
     use crate::scene::Scene;
-    use crate::transfer::{PiecewiseFunction, TransferFunction};
     use geom::camera::Camera;
-
-    /// Cool to Warm with a sharp opacity peak and a near-opaque top: segments of every kind
-    /// (constant scalar, linear, split into pieces, outside the range).
-    fn sharp_tf() -> TransferFunction {
-        let mut tf = TransferFunction::preset("Cool to Warm").unwrap();
-        tf.opacity = PiecewiseFunction::from_points(&[
-            (0.0, 0.0),
-            (0.3, 0.0),
-            (0.33, 1.0),
-            (0.36, 0.0),
-            (0.8, 0.1),
-            (1.0, 0.9),
-        ]);
-        tf
-    }
 
     fn table() -> PreTable {
         PreTable::new(&sharp_tf().bake(TABLE_SIZE), 0.05).unwrap()

@@ -369,7 +369,7 @@ pub fn ceil_i(x: f32) -> i32 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::transfer::{PiecewiseFunction, TransferFunction};
 
@@ -511,8 +511,9 @@ mod tests {
     }
 
     /// A sharp opacity peak with a changing colour (Cool to Warm), thin and thick segments.
-    #[test]
-    fn peaked_segments_match_fine_integration() {
+    /// Cool to Warm with a sharp opacity peak and a near-opaque top: segments of every kind
+    /// (constant scalar, linear, split into pieces, outside the range). Also the SIMD tests'.
+    pub(in crate::cpu_pt) fn peaked_tf() -> TransferFunction {
         let mut tf = TransferFunction::preset("Cool to Warm").unwrap();
         tf.opacity = PiecewiseFunction::from_points(&[
             (0.0, 0.0),
@@ -522,6 +523,12 @@ mod tests {
             (0.8, 0.1),
             (1.0, 0.9),
         ]);
+        tf
+    }
+
+    #[test]
+    fn peaked_segments_match_fine_integration() {
+        let mut tf = peaked_tf();
         tf.rescale(0.0, 1.0);
         let cases = [
             (0.2, 0.5, 0.1),
