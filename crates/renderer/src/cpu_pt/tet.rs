@@ -176,7 +176,7 @@ impl TetRaster {
         // Faces seen edge-on (their plane holds the rays) bound the silhouette as 2-D edges;
         // their depth along the rays is undefined. (Perspective: only with every vertex in front
         // of the eye, where the grid positions are projections.)
-        let all_front = fg.parallel || v.iter().all(|x| -x.p[2] > 0.0);
+        let all_front = || fg.parallel || v.iter().all(|x| -x.p[2] > 0.0);
         let mut edges = [SilhouetteEdge::default(); 2];
         let mut n_edges = 0;
         let l1 = |x: Vec3| x.x.abs() + x.y.abs() + x.z.abs();
@@ -189,7 +189,7 @@ impl TetRaster {
             } else {
                 e.abs() <= EDGE_ON_SCREEN * l1(n) * l1(a)
             };
-            if maybe_edge_on && all_front && n_edges < edges.len() {
+            if maybe_edge_on && n_edges < edges.len() && all_front() {
                 if let Some(edge) = SilhouetteEdge::of_face(v, i) {
                     edges[n_edges] = edge;
                     n_edges += 1;
