@@ -8,7 +8,10 @@
 //! - [`mpi_comm::MpiComm::init`] initialises MPI and hands back the world communicator;
 //! - [`phase::agree`] is the collective end-of-phase check, [`phase::install_panic_abort`] the
 //!   panic hook that ends a whole MPI job;
-//! - [`selftest`] holds the test bodies that both implementations must pass.
+//! - [`selftest`] holds the test bodies that both implementations must pass;
+//! - [`Communicator::exchange_lent`] returns [`Received`] messages that may stay in the
+//!   transport's memory (the MPI implementation lends same-host peers' large messages in place
+//!   from their shared segments; see [`mpi_comm`]).
 //!
 //! # Tags
 //!
@@ -25,8 +28,11 @@
 
 pub mod mpi_comm;
 pub mod phase;
+mod received;
 pub mod selftest;
 pub mod threads;
+
+pub use received::{Lent, Received};
 
 use thiserror::Error;
 
@@ -174,6 +180,21 @@ pub trait Communicator: Send + Sync {
     /// Post all `sends` and all receives `(src, tag)` at once and wait for all of them
     /// (non-blocking underneath). Returns the received buffers in the order of `recvs`.
     fn exchange(&self, sends: &[Outgoing<'_>], recvs: &[(usize, u32)]) -> Result<Vec<Vec<u8>>>;
+    /// [`Communicator::exchange`] whose received messages may stay in the transport's memory
+    /// (a same-host peer's shared segment) instead of being copied out; each such message is
+    /// given back to its sender when its [`Received`] is dropped. The default copies nothing
+    /// either: it wraps `exchange`'s buffers.
+    fn exchange_lent(
+        &self,
+        sends: &[Outgoing<'_>],
+        recvs: &[(usize, u32)],
+    ) -> Result<Vec<Received>> {
+        Ok(self
+            .exchange(sends, recvs)?
+            .into_iter()
+            .map(Received::from)
+            .collect())
+    }
 
     /// Broadcast `data` from `root`; on other ranks `data` is replaced.
     fn broadcast(&self, root: usize, data: &mut Vec<u8>) -> Result<()>;

@@ -23,6 +23,7 @@ pub const BODIES: &[(&str, Body)] = &[
     ("split_parity", split_parity),
     ("split_thirds", split_thirds),
     ("sendrecv_shifts", sendrecv_shifts),
+    ("lent_messages", lent_messages),
     ("argument_errors", argument_errors),
 ];
 
@@ -368,6 +369,76 @@ pub fn sendrecv_shifts(c: &dyn Communicator) -> Result<(), String> {
         )?;
     }
     Ok(())
+}
+
+/// Sizes of [`lent_messages`]: around the MPI transport's shared-memory threshold, and large.
+pub const LENT_SIZES: [usize; 3] = [
+    crate::mpi_comm::shm::MIN_SHM_BYTES - 1,
+    crate::mpi_comm::shm::MIN_SHM_BYTES,
+    2 * crate::mpi_comm::shm::MIN_SHM_BYTES + 5,
+];
+
+/// Messages of [`LENT_SIZES`] to self and both ring neighbours: two rounds of `exchange_lent`
+/// whose messages are all held at once (the second round's sends must not reuse memory the
+/// first round's messages still occupy), then `send_vec` and `recv`, checking every byte.
+pub fn lent_messages(c: &dyn Communicator) -> Result<(), String> {
+    let (n, r) = (c.size(), c.rank());
+    let mut peers = vec![r, (r + 1) % n, (r + n - 1) % n];
+    peers.sort_unstable();
+    peers.dedup();
+    let round = |salt: usize| -> Result<Vec<(usize, usize, crate::Received)>, String> {
+        let mut bufs = Vec::new();
+        for &p in &peers {
+            for (k, &len) in LENT_SIZES.iter().enumerate() {
+                bufs.push((p, k as u32, pattern(r, p, salt + k, len)));
+            }
+        }
+        let sends: Vec<crate::Outgoing<'_>> = bufs
+            .iter()
+            .map(|(p, t, b)| (*p, *t, b.as_slice()))
+            .collect();
+        let recvs: Vec<(usize, u32)> = peers
+            .iter()
+            .flat_map(|&p| (0..LENT_SIZES.len() as u32).map(move |k| (p, k)))
+            .collect();
+        let got = step("exchange_lent", c.exchange_lent(&sends, &recvs))?;
+        expect("exchange_lent count", &got.len(), &recvs.len())?;
+        Ok(recvs
+            .iter()
+            .zip(got)
+            .map(|(&(p, k), m)| (p, salt + k as usize, m))
+            .collect())
+    };
+    let check = |held: &[(usize, usize, crate::Received)]| -> Result<(), String> {
+        for (p, salt, m) in held {
+            let len = LENT_SIZES[salt % 10 % LENT_SIZES.len()];
+            if m[..] != pattern(*p, r, *salt, len)[..] {
+                return Err(format!("lent message {salt} from {p}: wrong bytes"));
+            }
+        }
+        Ok(())
+    };
+    let first = round(0)?;
+    let second = round(10)?;
+    check(&first)?;
+    drop(first);
+    for &p in &peers {
+        step(
+            "send_vec",
+            c.send_vec(p, 20, pattern(r, p, 20, LENT_SIZES[2])),
+        )?;
+    }
+    for &p in &peers {
+        let got = step("recv", c.recv(p, 20))?;
+        expect(
+            &format!("recv from {p}"),
+            &got,
+            &pattern(p, r, 20, LENT_SIZES[2]),
+        )?;
+    }
+    check(&second)?;
+    drop(second);
+    step("barrier", c.barrier())
 }
 
 /// Bad ranks, reserved tags, wrong buffer counts and unrepresentable colours are errors found

@@ -54,6 +54,7 @@ body_tests!(
     split_parity,
     split_thirds,
     sendrecv_shifts,
+    lent_messages,
     argument_errors,
 );
 

@@ -14,13 +14,17 @@ use std::time::Instant;
 /// A receive: `(source rank, tag, pixel count)`.
 pub(crate) type Recv = (usize, u32, usize);
 
-/// Received messages, in the order asked for; their buffers go back to the thread's pool
-/// (to carry the next messages sent) when dropped.
-pub(crate) struct Messages(Vec<Vec<u8>>);
+/// Received messages, in the order asked for; owned buffers go back to the thread's pool
+/// (to carry the next messages sent) when dropped, lent ones (a same-host sender's shared
+/// memory, read in place) back to their sender.
+pub(crate) struct Messages(Vec<comm::Received>);
 
 impl Drop for Messages {
     fn drop(&mut self) {
-        self.0.drain(..).for_each(pool::give_bytes);
+        self.0
+            .drain(..)
+            .filter_map(comm::Received::into_owned)
+            .for_each(pool::give_bytes);
     }
 }
 
@@ -105,7 +109,7 @@ impl<'a> Net<'a> {
         let got = if out.is_empty() && want.is_empty() {
             Vec::new()
         } else {
-            self.comm.exchange(&out, &want)?
+            self.comm.exchange_lent(&out, &want)?
         };
         self.stats.comm_s += t.elapsed().as_secs_f64();
         bufs.into_iter().for_each(|(_, _, b)| pool::give_bytes(b));

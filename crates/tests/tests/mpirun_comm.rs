@@ -1,5 +1,6 @@
 //! `comm` under MPI: the self-test bodies at 1..=5 ranks (one launch each), a singleton run,
-//! and the failure behaviour of a 3-rank job (a panic; a bad input).
+//! the bodies with the same-host transport off and with either way of waiting, and the failure
+//! behaviour of a 3-rank job (a panic; a bad input).
 
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -12,7 +13,18 @@ const TIMEOUT: Duration = Duration::from_secs(60);
 
 /// Every rank of an `np`-rank launch reports that all bodies passed.
 fn comm_check(np: usize) {
-    let stdout = mpirun_ok(np, COMM_CHECK, &[], TIMEOUT);
+    comm_check_with(np, &[]);
+}
+
+/// [`comm_check`] with environment settings `VAR=value` for every rank (through `env`).
+fn comm_check_with(np: usize, vars: &[&str]) {
+    let stdout = if vars.is_empty() {
+        mpirun_ok(np, COMM_CHECK, &[], TIMEOUT)
+    } else {
+        let mut args = vars.to_vec();
+        args.push(COMM_CHECK);
+        mpirun_ok(np, "env", &args, TIMEOUT)
+    };
     let bodies = comm::selftest::BODIES.len();
     for rank in 0..np {
         let line = format!("comm_check rank {rank} of {np}: all {bodies} bodies passed");
@@ -50,6 +62,26 @@ fn comm_check_np4() {
 #[test]
 fn comm_check_np5() {
     comm_check(5);
+}
+
+/// Large messages through Open MPI itself when the shared-memory transport is off.
+#[test]
+fn comm_check_np3_without_shared_memory() {
+    comm_check_with(3, &["TESSERA_MPI_SHM=off"]);
+}
+
+/// Sleeping waits where they would not be chosen (two ranks, at least two cores), with and
+/// without the shared-memory transport.
+#[test]
+fn comm_check_np2_sleeping_waits() {
+    comm_check_with(2, &["TESSERA_MPI_WAIT=sleep"]);
+    comm_check_with(2, &["TESSERA_MPI_WAIT=sleep", "TESSERA_MPI_SHM=off"]);
+}
+
+/// Blocking waits where sleeping ones may be chosen (five ranks on a small host).
+#[test]
+fn comm_check_np5_blocking_waits() {
+    comm_check_with(5, &["TESSERA_MPI_WAIT=block"]);
 }
 
 /// Without `mpirun` the program is an MPI singleton of one rank.
