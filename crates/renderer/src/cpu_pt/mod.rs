@@ -29,6 +29,11 @@
 //!    plane: axis views of grids) has no depth along the rays; it bounds the span as an exact
 //!    2-D edge instead, which gives each sample on it to one of the two tets sharing it
 //!    ([`edge`]).
+//! 5. The band then writes its finished rows straight into the tile image. Per-pixel work is
+//!    kept to the box its items' sample boxes cover: a band nothing touches is written empty
+//!    without band work, and the footprint is gathered while the rows are written. Band
+//!    buffers, bins and key lists live in a pool kept across frames (so are ray lengths while
+//!    the rays stay the same); a frame allocates nothing big but the tile images it returns.
 //!
 //! # Raw rates
 //! [`CpuPtBackend::set_raster_mode`] swaps the per-pixel body for a trivial one or none, and
@@ -68,7 +73,7 @@ use crate::transfer::TransferFunction;
 use frame::FrameGeom;
 use geom::Rect;
 pub use pipeline::FrameStats;
-use pipeline::{FrameInput, GridRect, Volume};
+use pipeline::{FrameInput, GridImage, GridRect, Pool, Volume};
 pub use raster::{PixelBody, RasterMode};
 use table::{PreTable, TABLE_SIZE};
 
@@ -91,6 +96,10 @@ pub struct CpuPtBackend {
     /// Frame-time budget in seconds for automatic level of detail.
     budget: Option<f64>,
     mode: RasterMode,
+    /// Band buffers and per-frame lists, kept across frames.
+    pool: Pool,
+    /// Sample-grid images of reduced-resolution frames, kept across frames.
+    grids: Vec<GridImage>,
 }
 
 impl Default for CpuPtBackend {
@@ -108,6 +117,8 @@ impl CpuPtBackend {
             last: FrameStats::default(),
             budget: None,
             mode: RasterMode::default(),
+            pool: Pool::default(),
+            grids: Vec::new(),
         }
     }
 
@@ -165,7 +176,8 @@ impl CpuPtBackend {
         self.band_rows = rows.max(1);
     }
 
-    fn table_for(&mut self, scene: &Scene) -> Result<&PreTable, RenderError> {
+    /// Makes `self.table` the table of the scene's transfer function and unit distance.
+    fn update_table(&mut self, scene: &Scene) -> Result<(), RenderError> {
         let unit = scene.unit_distance.to_bits();
         if !matches!(&self.table, Some((tf, u, _)) if *u == unit && *tf == scene.tf) {
             let t = PreTable::new(&scene.tf.bake(TABLE_SIZE), scene.unit_distance).ok_or_else(
@@ -173,10 +185,60 @@ impl CpuPtBackend {
             )?;
             self.table = Some((scene.tf.clone(), unit, t));
         }
-        match &self.table {
-            Some((_, _, t)) => Ok(t),
-            None => Err(RenderError::Invalid("no transfer function table".into())),
+        Ok(())
+    }
+
+    /// Checks the scene and view, readies the table and calls `f` with the frame's input, the
+    /// pool and the reduced-resolution grid images.
+    fn with_frame<R>(
+        &mut self,
+        scene: &Scene,
+        view: &FrameView,
+        f: impl FnOnce(&FrameInput<'_>, &mut Pool, &mut Vec<GridImage>) -> Result<R, RenderError>,
+    ) -> Result<R, RenderError> {
+        scene.validate()?;
+        for t in &view.tiles {
+            if t.w < 0 || t.h < 0 || t.w * t.h > 1 << 28 {
+                return Err(RenderError::Invalid(format!("tile {t:?} has a bad size")));
+            }
         }
+        let (near, far) = view.near_far(&scene.bounds());
+        let cam = &view.camera;
+        let wall = Rect::new(0, 0, view.wall_width.into(), view.wall_height.into());
+        let proj = cam.tile_projection(view.wall_width, view.wall_height, wall, near, far);
+        let scale = self.scale as f64;
+        let geom = FrameGeom::new(
+            cam.view_matrix(),
+            proj,
+            cam.parallel,
+            (view.wall_width, view.wall_height),
+            scale,
+            near,
+            far,
+        )?;
+        self.update_table(scene)?;
+        let Some((_, _, table)) = &self.table else {
+            return Err(RenderError::Invalid("no transfer function table".into()));
+        };
+        let range = scene.tf.range();
+        let range = (range.0 as f32, range.1 as f32);
+        let volume = scene.volume.then_some(Volume {
+            points: &scene.piece.points,
+            scalars: &scene.piece.scalars,
+            tets: &scene.piece.tets,
+            table,
+            range,
+        });
+        let grids: Vec<GridRect> = view.tiles.iter().map(|t| grid_rect(t, scale)).collect();
+        let input = FrameInput {
+            volume,
+            opaque: &scene.opaque,
+            geom,
+            tiles: &grids,
+            band_rows: self.band_rows,
+            mode: self.mode,
+        };
+        f(&input, &mut self.pool, &mut self.grids)
     }
 }
 
@@ -215,59 +277,203 @@ impl Backend for CpuPtBackend {
         scene: &Scene,
         view: &FrameView,
     ) -> Result<(Vec<TileImage>, RenderTimings), RenderError> {
-        scene.validate()?;
-        for t in &view.tiles {
-            if t.w < 0 || t.h < 0 || t.w * t.h > 1 << 28 {
-                return Err(RenderError::Invalid(format!("tile {t:?} has a bad size")));
-            }
-        }
-        let (near, far) = view.near_far(&scene.bounds());
-        let cam = &view.camera;
-        let wall = Rect::new(0, 0, view.wall_width.into(), view.wall_height.into());
-        let proj = cam.tile_projection(view.wall_width, view.wall_height, wall, near, far);
-        let scale = self.scale as f64;
-        let geom = FrameGeom::new(
-            cam.view_matrix(),
-            proj,
-            cam.parallel,
-            (view.wall_width, view.wall_height),
-            scale,
-            near,
-            far,
-        )?;
-        let band_rows = self.band_rows;
-        let mode = self.mode;
-        let range = scene.tf.range();
-        let range = (range.0 as f32, range.1 as f32);
-        let table = self.table_for(scene)?;
-        let volume = scene.volume.then_some(Volume {
-            points: &scene.piece.points,
-            scalars: &scene.piece.scalars,
-            tets: &scene.piece.tets,
-            table,
-            range,
-        });
-        let grids: Vec<GridRect> = view.tiles.iter().map(|t| grid_rect(t, scale)).collect();
-        let input = FrameInput {
-            volume,
-            opaque: &scene.opaque,
-            geom,
-            tiles: &grids,
-            band_rows,
-            mode,
-        };
         let start = std::time::Instant::now();
-        let (images, mut timings, stats) = pipeline::render(&input)?;
+        let scale = self.scale as f64;
+        let (tiles, timings, stats) = self.with_frame(scene, view, |input, pool, grids| {
+            if scale == 1.0 {
+                // The grid images are the tile images: render into fresh buffers, moved out.
+                let mut images = Vec::with_capacity(view.tiles.len());
+                let (timings, stats) = pipeline::render(input, pool, &mut images)?;
+                let tiles = view.tiles.iter().zip(images);
+                let tiles = tiles.map(|(t, img)| upscale::direct(*t, img)).collect();
+                return Ok((tiles, timings, stats));
+            }
+            let (mut timings, stats) = pipeline::render(input, pool, grids)?;
+            let t0 = std::time::Instant::now();
+            let tiles = view.tiles.iter().zip(grids.iter());
+            let tiles = tiles
+                .map(|(t, img)| upscale::upsampled(*t, img, scale))
+                .collect();
+            timings.raster_s += t0.elapsed().as_secs_f64();
+            Ok((tiles, timings, stats))
+        })?;
         self.last = stats;
-        let t0 = std::time::Instant::now();
-        let tiles = view
-            .tiles
-            .iter()
-            .zip(images)
-            .map(|(t, img)| upscale::to_tile(*t, img, scale))
-            .collect();
-        timings.raster_s += t0.elapsed().as_secs_f64();
         self.adapt_scale(start.elapsed().as_secs_f64());
         Ok((tiles, timings))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The pooled, skipping, parallel-finishing pipeline against the unpooled one it replaced
+    //! ([`pipeline::render_unpooled`]): images bit for bit, footprints against a scan of the
+    //! tile image, over a sequence of frames on one backend (so stale pooled buffers would
+    //! show).
+
+    use super::*;
+    use crate::isosurface::piece_isosurface;
+    use crate::reference::scenes::grid_piece;
+    use crate::OpaqueMesh;
+    use geom::camera::Camera;
+
+    /// A blob of scalar in the unit cube (an isosurface at 0.5 inside), the volume's colour
+    /// map, and lines along two cube edges.
+    fn blob_scene(n: usize, volume: bool, iso: bool) -> Scene {
+        let piece = grid_piece(n, [0.0; 3], [1.0; 3], |p| {
+            let d = [p[0] - 0.45, p[1] - 0.55, p[2] - 0.5];
+            (1.0 - 1.2 * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()).max(0.0)
+        });
+        let mut opaque = if iso {
+            piece_isosurface(&piece, 0.5, [0.9, 0.6, 0.2])
+        } else {
+            OpaqueMesh::default()
+        };
+        opaque.append(&OpaqueMesh {
+            points: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]],
+            colors: vec![[0.2, 0.9, 0.3]; 3],
+            triangles: Vec::new(),
+            lines: vec![[0, 1], [1, 2]],
+        });
+        let mut tf = TransferFunction::default();
+        tf.rescale(0.0, 1.0);
+        Scene {
+            piece,
+            opaque,
+            tf,
+            unit_distance: 0.15,
+            volume,
+            generation: 1,
+        }
+    }
+
+    fn camera(scene: &Scene, azimuth: f64, parallel: bool, zoom: f64) -> Camera {
+        let mut c = Camera {
+            parallel,
+            ..Camera::default()
+        };
+        c.reset(&scene.bounds(), 1.25);
+        c.azimuth(azimuth);
+        c.elevation(20.0);
+        c.zoom(zoom);
+        c
+    }
+
+    /// A 100×80 wall as 2×2 tiles with 6-pixel mullions (the bottom-right tile cut short).
+    fn wall_view(cam: Camera) -> FrameView {
+        let tiles = vec![
+            Rect::new(0, 0, 47, 37),
+            Rect::new(53, 0, 47, 37),
+            Rect::new(0, 43, 47, 37),
+            Rect::new(53, 43, 30, 37),
+        ];
+        FrameView::new(cam, 100, 80, tiles)
+    }
+
+    /// The frame as the unpooled pipeline renders it (upsampling every pixel).
+    fn unpooled(b: &mut CpuPtBackend, scene: &Scene, view: &FrameView) -> Vec<TileImage> {
+        let scale = b.resolution_scale() as f64;
+        let grids = b
+            .with_frame(scene, view, |input, _, _| pipeline::render_unpooled(input))
+            .expect("renders");
+        let tiles = view.tiles.iter().zip(grids);
+        tiles
+            .map(|(t, mut g)| {
+                if scale == 1.0 {
+                    return upscale::direct(*t, g);
+                }
+                g.footprint = g.rect.samples();
+                upscale::upsampled(*t, &g, scale)
+            })
+            .collect()
+    }
+
+    /// Renders `view` of `scene` with `b` and checks it against the unpooled pipeline; returns
+    /// the pixels with some colour, summed over the tiles.
+    fn check(b: &mut CpuPtBackend, scene: &Scene, view: &FrameView, what: &str) -> usize {
+        let (got, _) = b.render(scene, view).expect("renders");
+        let stats = b.last_stats();
+        let want = unpooled(b, scene, view);
+        assert_eq!(got.len(), want.len(), "{what}");
+        let mut colored = 0;
+        for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(g.rect, w.rect, "{what} tile {k}");
+            let n = (g.rect.w * g.rect.h) as usize;
+            assert_eq!((g.color.len(), g.depth.len()), (n, n), "{what} tile {k}");
+            let bits = |c: &[[f32; 4]]| {
+                c.iter()
+                    .flat_map(|p| p.map(f32::to_bits))
+                    .collect::<Vec<_>>()
+            };
+            let dbits = |d: &[f32]| d.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert!(
+                bits(&g.color) == bits(&w.color),
+                "{what} tile {k}: colour differs"
+            );
+            assert!(
+                dbits(&g.depth) == dbits(&w.depth),
+                "{what} tile {k}: depth differs"
+            );
+            assert_eq!(
+                g.footprint,
+                upscale::scan_tile(g),
+                "{what} tile {k}: footprint"
+            );
+            assert_eq!(
+                w.footprint,
+                upscale::scan_tile(w),
+                "{what} tile {k}: unpooled footprint"
+            );
+            colored += g.color.iter().filter(|c| c[3] > 0.0).count();
+        }
+        assert_eq!(b.last_stats(), stats, "{what}: stats");
+        colored
+    }
+
+    #[test]
+    fn pooled_frames_equal_the_unpooled_pipeline_bit_for_bit() {
+        let full = blob_scene(7, true, true);
+        let iso = blob_scene(7, false, true);
+        let vol = blob_scene(7, true, false);
+        let mut b = CpuPtBackend::new();
+        b.set_band_rows(8);
+        let cam = camera(&full, 30.0, false, 1.0);
+        let single = FrameView::single(cam, 90, 70);
+        // The same camera twice (ray lengths reused), then other scenes over stale buffers.
+        let a = check(&mut b, &full, &single, "volume and isosurface");
+        assert!(a > 1000, "{a} coloured pixels");
+        assert_eq!(check(&mut b, &full, &single, "again"), a);
+        let i = check(&mut b, &iso, &single, "isosurface only");
+        assert!(i > 300 && i < a, "{i} coloured pixels");
+        check(&mut b, &vol, &single, "volume only");
+        check(&mut b, &full, &wall_view(cam), "2x2 wall");
+        // Zoomed in: the mesh fills the tiles and crosses their edges.
+        check(
+            &mut b,
+            &full,
+            &wall_view(camera(&full, 75.0, false, 2.5)),
+            "zoomed wall",
+        );
+        check(
+            &mut b,
+            &vol,
+            &FrameView::single(camera(&vol, 10.0, true, 1.3), 64, 64),
+            "parallel",
+        );
+        // Looking away: empty tiles, no footprint.
+        let mut away = cam;
+        away.focal_point = cam.position * 2.0 - cam.focal_point;
+        let mut v = FrameView::single(away, 40, 30);
+        v.near_far = Some((0.1, 10.0));
+        assert_eq!(check(&mut b, &full, &v, "looking away"), 0);
+        for scale in [0.5, 0.25] {
+            b.set_resolution_scale(scale).expect("scale");
+            check(&mut b, &full, &single, &format!("scale {scale}"));
+            check(
+                &mut b,
+                &iso,
+                &wall_view(cam),
+                &format!("wall at scale {scale}"),
+            );
+        }
     }
 }
