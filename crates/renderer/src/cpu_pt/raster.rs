@@ -4,8 +4,8 @@
 //!
 //! Per tet and row, the silhouette span comes from the entry/exit pairs set up once per tet
 //! ([`TetRaster::pairs`], no division per row); the samples of the span then run through the
-//! per-pixel body: the exact segment, its pre-integrated colour and the blend, either as
-//! chunks of up to four samples, two chunks per 8-lane vector ([`Chunk`], [`super::simd`],
+//! per-pixel body: the exact segment, its pre-integrated colour and the blend, either eight
+//! samples at a time, up to two runs of a row ([`Chunk`]) per 8-lane vector ([`super::simd`],
 //! AVX2, bit-for-bit the scalar result), or one sample at a time.
 //! The trivial and skipped bodies exist to measure the raw setup and fill rates.
 
@@ -142,7 +142,8 @@ pub fn raster_tet<P: Proj>(
     }
 }
 
-/// The span of the tet's silhouette on row `gy` (inclusive grid columns, unclipped), or None.
+/// The span of the tet's silhouette on row `gy` (inclusive grid columns, unclipped), or None
+/// when it holds no sample.
 #[inline(always)]
 pub(super) fn row_span(t: &TetRaster, gy: f32) -> Option<(i32, i32)> {
     // Every entry face's h above every exit face's h: each pair an affine inequality in x whose
@@ -161,7 +162,11 @@ pub(super) fn row_span(t: &TetRaster, gy: f32) -> Option<(i32, i32)> {
     if xl.is_nan() || xr.is_nan() || xl > xr {
         return None;
     }
-    clip_edges(t, gy, (ceil_i(xl.max(-1.0e9)), floor_i(xr.min(1.0e9))))
+    let (xs, xe) = (ceil_i(xl.max(-1.0e9)), floor_i(xr.min(1.0e9)));
+    if xs > xe {
+        return None;
+    }
+    clip_edges(t, gy, (xs, xe))
 }
 
 /// `span` of row `gy` cut exactly by the tet's edge-on faces (which the pixel test does not
@@ -175,14 +180,14 @@ pub(super) fn clip_edges(t: &TetRaster, gy: f32, span: (i32, i32)) -> Option<(i3
     Some(span)
 }
 
-/// At most four consecutive samples of one row of a tet's span. The SIMD body packs two
-/// chunks per 8-lane vector (one per 128-bit half), so that a tet's short rows (4.4 samples on
-/// average at 800×800 for a million tets) fill the lanes.
+/// At most eight consecutive samples of one row of a tet's span. The SIMD body packs up to
+/// two chunks per 8-lane vector, cutting a row where the lanes run out, so that a tet's short
+/// rows (about 4.8 samples on average at 800×800 for a million tets) fill the lanes.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Chunk {
     /// Band index (row-major) of the first sample.
     pub k: u32,
-    /// Samples: 1..=4 (0 for the empty half of a lone chunk).
+    /// Samples: 1..=8 (0 for the missing second chunk of a vector).
     pub n: u32,
     /// Grid x and y of the first sample.
     pub gx: f32,

@@ -1,15 +1,18 @@
 //! The real per-pixel body eight samples at a time with AVX2 (run-time detected; the scalar
-//! [`super::raster::full_row`] elsewhere): two chunks of up to four samples of a tet's rows
-//! ([`super::raster::Chunk`]) per vector, one per 128-bit half.
+//! [`super::raster::full_row`] elsewhere). A tet's row spans are packed into vectors of up
+//! to two runs of consecutive samples ([`super::raster::Chunk`]): a vector takes the start of
+//! a run into the lanes it has left, whole vectors take the rest, so the short rows of small
+//! tets (4.8 samples on average at 800×800 for a million tets) fill 80% of the lanes.
 //!
 //! Every lane does exactly the scalar body's operations in the same order — no fused
-//! multiply-adds, `min`/`max`/`clamp` with Rust's NaN rules, the table lookups reading the
-//! same entries (two 16-byte loads per lane and a transpose, cheaper here than gathers), the
-//! same exp polynomial — so the image is bit-for-bit the scalar one (a unit test checks it).
-//! Lanes of a constant and of a varying scalar share one table lookup (the base table for
-//! the first, the cumulative one for the second) and one exp. Segments the scalar code
-//! splits into pieces (large scalar change and optical depth over 0.3) are recomputed lane
-//! by lane with the scalar code.
+//! multiply-adds, `min`/`max` with Rust's NaN rules and `clamp` with x86's
+//! ([`super::table::clamp_ps`]), the table lookups reading the same entries (two 16-byte
+//! loads per lane and a transpose, cheaper here than gathers), the same exp polynomial — so
+//! the image is bit-for-bit the scalar one (a unit test checks it). Lanes of a constant and
+//! of a varying scalar share one table lookup (the base table for the first, the cumulative
+//! one for the second) and one exp. Segments the scalar code splits into pieces (large
+//! scalar change and optical depth over 0.3) are recomputed lane by lane with the scalar
+//! code.
 
 /// Whether this CPU runs the SIMD body.
 #[inline]
@@ -27,7 +30,7 @@ pub fn available() -> bool {
 /// The real per-pixel body over one row span, eight samples at a time (AVX2). (An AVX-512
 /// build of the same code — 32 registers, mask registers — measured about 15% slower here.)
 #[cfg(target_arch = "x86_64")]
-pub(super) mod avx2 {
+pub(crate) mod avx2 {
     use super::super::frame::Proj;
     use super::super::raster::{self, Band, Chunk, SATURATED, SPAN_EPS};
     use super::super::table::{PreTable, EXP2_POLY, SPLIT_ALPHA};
@@ -36,8 +39,8 @@ pub(super) mod avx2 {
 
     type V = __m256;
 
-    /// Chunks gathered per tet before [`full_chunks`] runs over them.
-    const CHUNKS: usize = 16;
+    /// Vectors gathered per tet before [`full_packs`] runs over them.
+    const PACKS: usize = 8;
 
     #[inline]
     #[target_feature(enable = "avx2")]
@@ -45,12 +48,11 @@ pub(super) mod avx2 {
         _mm256_set1_ps(x)
     }
 
-    /// Rust's `x.clamp(lo, hi)`: NaN stays NaN.
+    /// `table::clamp_ps` per lane: `min(max(x, lo), hi)`, a NaN x gives lo.
     #[inline]
     #[target_feature(enable = "avx2")]
     fn clamp(x: V, lo: V, hi: V) -> V {
-        let x = _mm256_blendv_ps(x, lo, _mm256_cmp_ps::<_CMP_LT_OQ>(x, lo));
-        _mm256_blendv_ps(x, hi, _mm256_cmp_ps::<_CMP_GT_OQ>(x, hi))
+        _mm256_min_ps(_mm256_max_ps(x, lo), hi)
     }
 
     #[inline]
@@ -107,10 +109,10 @@ pub(super) mod avx2 {
     #[target_feature(enable = "avx2")]
     unsafe fn lerp_nodes(table: &[[f32; 4]], k: __m256i, f: V) -> [V; 4] {
         let ptr = table.as_ptr().cast::<f32>();
-        let mut idx = [0i32; 8];
-        // SAFETY: `idx` holds eight i32.
-        unsafe { _mm256_storeu_si256(idx.as_mut_ptr().cast(), k) };
-        let at = idx.map(|k| 4 * k as usize);
+        let mut idx = [0u32; 8];
+        // SAFETY: `idx` holds eight u32. (0 ≤ k < table.len(), so 4k fits.)
+        unsafe { _mm256_storeu_si256(idx.as_mut_ptr().cast(), _mm256_slli_epi32::<2>(k)) };
+        let at = idx.map(|k| k as usize);
         // SAFETY: k ≥ 0 and k + 1 < table.len() (the caller's contract): nodes k and k + 1 of
         // every lane are inside the table.
         let (a, b) = unsafe { (transpose4(ptr, at), transpose4(ptr.add(4), at)) };
@@ -182,82 +184,92 @@ pub(super) mod avx2 {
     }
 
     /// `PreTable::cum_at` per lane (exact for the lanes of `valid`).
-    #[inline]
-    #[target_feature(enable = "avx2")]
+    ///
+    /// # Safety
+    /// AVX2 (always inlined into [`segment`], like it without a target feature of its own).
+    #[inline(always)]
     unsafe fn cum_at(t: &PreTable, u: V, valid: V) -> [V; 4] {
-        let n = t.len() as i32;
-        let x = _mm256_mul_ps(u, splat(t.scale));
-        let (k, f) = cell(x, n - 2);
-        // SAFETY: `cell` clamps k to 0..=n−2: k + n + 1 < 2n.
-        let r = unsafe { lerp_nodes(t.nodes(), _mm256_add_epi32(k, _mm256_set1_epi32(n)), f) };
-        extend_cum(t, u, x, valid, r)
+        // SAFETY: AVX2 (the contract); `cell` clamps k to 0..=n−2: k + n + 1 < 2n.
+        unsafe {
+            let n = t.len() as i32;
+            let x = _mm256_mul_ps(u, splat(t.scale));
+            let (k, f) = cell(x, n - 2);
+            let r = lerp_nodes(t.nodes(), _mm256_add_epi32(k, _mm256_set1_epi32(n)), f);
+            extend_cum(t, u, x, valid, r)
+        }
     }
 
     /// `PreTable::segment` per lane for the lanes of `valid`: (r, g, b, α). One table lookup
     /// serves both kinds of lane — the base table at the midpoint for a (nearly) constant
     /// scalar, the cumulative table at u_f otherwise — and one exp both opacities.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    unsafe fn segment(t: &PreTable, uf: V, ub: V, ell: V, valid: V) -> [V; 4] {
-        let n = t.len() as i32;
-        let scale = splat(t.scale);
-        let du = _mm256_sub_ps(ub, uf);
-        let cells = _mm256_mul_ps(abs(du), scale);
-        let is_const = _mm256_cmp_ps::<_CMP_LT_OQ>(cells, splat(0.5));
-        let linear = _mm256_andnot_ps(is_const, valid);
-        let mid = _mm256_mul_ps(splat(0.5), _mm256_add_ps(uf, ub));
-        let xc = clamp(_mm256_mul_ps(mid, scale), splat(0.0), scale);
-        let xf = _mm256_mul_ps(uf, scale);
-        let (k, f) = cell(_mm256_blendv_ps(xf, xc, is_const), n - 2);
-        // Linear lanes read the cumulative table, n nodes on.
-        let k = _mm256_add_epi32(
-            k,
-            _mm256_andnot_si256(_mm256_castps_si256(is_const), _mm256_set1_epi32(n)),
-        );
-        // SAFETY: `cell` clamps k to 0..=n−2, so k + 1 < 2n.
-        let first = unsafe { lerp_nodes(t.nodes(), k, f) };
-        // The constant lanes' optical depth (the base opacity at the midpoint).
-        let e = _mm256_mul_ps(_mm256_mul_ps(first[3], ell), splat(t.inv_unit));
-        if _mm256_movemask_ps(linear) == 0 {
-            let alpha = _mm256_sub_ps(splat(1.0), exp_neg(e));
-            return [
-                _mm256_mul_ps(first[0], alpha),
-                _mm256_mul_ps(first[1], alpha),
-                _mm256_mul_ps(first[2], alpha),
-                alpha,
-            ];
+    ///
+    /// # Safety
+    /// The CPU must have AVX2. (Always inlined, without its own target feature — a function
+    /// with one cannot be — so that its caller's vectors stay in registers; its callers
+    /// enable AVX2.)
+    #[inline(always)]
+    pub(crate) unsafe fn segment(t: &PreTable, uf: V, ub: V, ell: V, valid: V) -> [V; 4] {
+        // SAFETY: AVX2 (this function's contract), for the intrinsics and helpers below.
+        unsafe {
+            let n = t.len() as i32;
+            let scale = splat(t.scale);
+            let du = _mm256_sub_ps(ub, uf);
+            let cells = _mm256_mul_ps(abs(du), scale);
+            let is_const = _mm256_cmp_ps::<_CMP_LT_OQ>(cells, splat(0.5));
+            let linear = _mm256_andnot_ps(is_const, valid);
+            let mid = _mm256_mul_ps(splat(0.5), _mm256_add_ps(uf, ub));
+            let xc = clamp(_mm256_mul_ps(mid, scale), splat(0.0), scale);
+            let xf = _mm256_mul_ps(uf, scale);
+            let (k, f) = cell(_mm256_blendv_ps(xf, xc, is_const), n - 2);
+            // Linear lanes read the cumulative table, n nodes on.
+            let k = _mm256_add_epi32(
+                k,
+                _mm256_andnot_si256(_mm256_castps_si256(is_const), _mm256_set1_epi32(n)),
+            );
+            // `cell` clamps k to 0..=n−2, so k + 1 < 2n (`lerp_nodes`' contract).
+            let first = lerp_nodes(t.nodes(), k, f);
+            // The constant lanes' optical depth (the base opacity at the midpoint).
+            let e = _mm256_mul_ps(_mm256_mul_ps(first[3], ell), splat(t.inv_unit));
+            if _mm256_movemask_ps(linear) == 0 {
+                let alpha = _mm256_sub_ps(splat(1.0), exp_neg(e));
+                return [
+                    _mm256_mul_ps(first[0], alpha),
+                    _mm256_mul_ps(first[1], alpha),
+                    _mm256_mul_ps(first[2], alpha),
+                    alpha,
+                ];
+            }
+            let a = extend_cum(t, uf, xf, linear, first);
+            let b = cum_at(t, ub, linear);
+            // `PreTable::piece_od` on the linear lanes.
+            let dt = _mm256_sub_ps(b[0], a[0]);
+            let r = _mm256_div_ps(splat(1.0), _mm256_mul_ps(du, dt));
+            let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(abs(r), splat(f32::INFINITY));
+            let od = _mm256_mul_ps(
+                _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(dt, dt), r), ell),
+                splat(t.inv_unit),
+            );
+            let depth = _mm256_blendv_ps(_mm256_max_ps(od, splat(0.0)), e, is_const);
+            let alpha = _mm256_sub_ps(splat(1.0), exp_neg(depth));
+            let inv = _mm256_mul_ps(_mm256_mul_ps(du, r), alpha);
+            let mut out = [_mm256_blendv_ps(_mm256_and_ps(alpha, finite), alpha, is_const); 4];
+            for ch in 0..3 {
+                let v = _mm256_mul_ps(_mm256_sub_ps(b[ch + 1], a[ch + 1]), inv);
+                let lin = _mm256_and_ps(clamp(v, splat(0.0), alpha), finite);
+                out[ch] = _mm256_blendv_ps(lin, _mm256_mul_ps(first[ch], alpha), is_const);
+            }
+            // The scalar split test's first half (opacity over SPLIT_ALPHA); the scalar segment
+            // decides the rest for those lanes and gives these bits when it keeps one piece.
+            let split = _mm256_and_ps(
+                linear,
+                _mm256_cmp_ps::<_CMP_GT_OQ>(out[3], splat(SPLIT_ALPHA)),
+            );
+            let bits = _mm256_movemask_ps(split);
+            if bits != 0 {
+                split_lanes(t, bits, [uf, ub, ell], &mut out);
+            }
+            out
         }
-        let a = extend_cum(t, uf, xf, linear, first);
-        // SAFETY: AVX2 (the caller's contract).
-        let b = unsafe { cum_at(t, ub, linear) };
-        // `PreTable::piece_od` on the linear lanes.
-        let dt = _mm256_sub_ps(b[0], a[0]);
-        let r = _mm256_div_ps(splat(1.0), _mm256_mul_ps(du, dt));
-        let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(abs(r), splat(f32::INFINITY));
-        let od = _mm256_mul_ps(
-            _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(dt, dt), r), ell),
-            splat(t.inv_unit),
-        );
-        let depth = _mm256_blendv_ps(_mm256_max_ps(od, splat(0.0)), e, is_const);
-        let alpha = _mm256_sub_ps(splat(1.0), exp_neg(depth));
-        let inv = _mm256_mul_ps(_mm256_mul_ps(du, r), alpha);
-        let mut out = [_mm256_blendv_ps(_mm256_and_ps(alpha, finite), alpha, is_const); 4];
-        for ch in 0..3 {
-            let v = _mm256_mul_ps(_mm256_sub_ps(b[ch + 1], a[ch + 1]), inv);
-            let lin = _mm256_and_ps(clamp(v, splat(0.0), alpha), finite);
-            out[ch] = _mm256_blendv_ps(lin, _mm256_mul_ps(first[ch], alpha), is_const);
-        }
-        // The scalar split test's first half (opacity over SPLIT_ALPHA); the scalar segment
-        // decides the rest for those lanes and gives these bits when it keeps one piece.
-        let split = _mm256_and_ps(
-            linear,
-            _mm256_cmp_ps::<_CMP_GT_OQ>(out[3], splat(SPLIT_ALPHA)),
-        );
-        let bits = _mm256_movemask_ps(split);
-        if bits != 0 {
-            split_lanes(t, bits, [uf, ub, ell], &mut out);
-        }
-        out
     }
 
     /// Eight segments (rows: uf, ub, ell) through [`segment`], all lanes valid.
@@ -320,11 +332,12 @@ pub(super) mod avx2 {
         _mm256_blendv_ps(m, b, _mm256_cmp_ps::<_CMP_UNORD_Q>(a, a))
     }
 
-    /// `raster::row_span` of the eight grid rows y..y + 8, the same operations per lane: the
-    /// first and last columns per row and the bit mask of the rows that have a span.
+    /// `raster::row_span` of the eight grid rows y..y + 8, the same operations per lane, cut to
+    /// the columns `cols` (inclusive): the first and last columns per row and the bit mask of
+    /// the rows that have a span.
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(super) fn row_spans(t: &TetRaster, y: i32) -> ([i32; 8], [i32; 8], i32) {
+    pub(super) fn row_spans(t: &TetRaster, y: i32, cols: (i32, i32)) -> ([i32; 8], [i32; 8], i32) {
         let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         let gy = _mm256_cvtepi32_ps(_mm256_add_epi32(_mm256_set1_epi32(y), lane));
         let eps = splat(SPAN_EPS);
@@ -350,6 +363,10 @@ pub(super) mod avx2 {
         // `ceil_i`/`floor_i` are exact on −1e9..1e9.
         let lo = _mm256_cvttps_epi32(_mm256_ceil_ps(max_rs(xl, splat(-1.0e9))));
         let hi = _mm256_cvttps_epi32(_mm256_floor_ps(min_rs(xr, splat(1.0e9))));
+        let lo = _mm256_max_epi32(lo, _mm256_set1_epi32(cols.0));
+        let hi = _mm256_min_epi32(hi, _mm256_set1_epi32(cols.1));
+        let empty = _mm256_castsi256_ps(_mm256_cmpgt_epi32(lo, hi));
+        let bad = _mm256_or_ps(bad, empty);
         let (mut a, mut b) = ([0i32; 8], [0i32; 8]);
         // SAFETY: each array holds eight i32.
         unsafe {
@@ -359,8 +376,17 @@ pub(super) mod avx2 {
         (a, b, !_mm256_movemask_ps(bad) & 0xff)
     }
 
+    /// The lanes of one vector: up to two runs of consecutive samples (`Chunk`s, of one row
+    /// each), the first in lanes `0..c[0].n`, the second in the next `c[1].n` lanes.
+    #[derive(Clone, Copy, Debug, Default)]
+    pub(super) struct Pack {
+        pub c: [Chunk; 2],
+    }
+
     /// The real body over the rows `rows` (band-relative, inclusive) of `t`: row spans eight
-    /// rows at a time, cut into chunks for [`full_chunks`]; returns the fragments composited.
+    /// rows at a time, their samples packed into vectors of at most two runs each (a run
+    /// longer than the lanes left is cut, the rest starts the next vector) for
+    /// [`full_packs`]; returns the fragments composited.
     ///
     /// # Safety
     /// The CPU must have AVX2.
@@ -372,90 +398,109 @@ pub(super) mod avx2 {
         tab: &PreTable,
         h_near: f32,
     ) -> u64 {
-        let mut chunks = [Chunk::default(); CHUNKS];
-        let mut nc = 0;
+        let mut packs = [Pack::default(); PACKS];
+        let mut np = 0;
+        // Whether `packs[np]` holds one run and waits for a second.
+        let mut open = false;
         let mut count = 0u64;
+        let (x0, y0, w) = (band.x0, band.y0, band.w);
+        let cols = (x0, x0 + w as i32 - 1);
         let mut r = rows.0;
         while r <= rows.1 {
-            let (lo, hi, mask) = row_spans(t, band.y0 + r as i32);
-            for l in (0..8.min(rows.1 + 1 - r)).filter(|l| mask & (1 << l) != 0) {
+            let (lo, hi, mask) = row_spans(t, y0 + r as i32, cols);
+            let left = rows.1 + 1 - r;
+            let mut mask = if left < 8 {
+                mask & ((1 << left) - 1)
+            } else {
+                mask
+            };
+            while mask != 0 {
+                let l = mask.trailing_zeros() as usize & 7;
+                mask &= mask - 1;
                 let row = r + l;
-                let gy = (band.y0 + row as i32) as f32;
-                let Some((s0, s1)) = raster::clip_edges(t, gy, (lo[l], hi[l])) else {
-                    continue;
-                };
-                let Some((c0, c1)) = band.cols(s0, s1) else {
-                    continue;
-                };
-                let a = row * band.w + c0;
-                let x = band.x0 + c0 as i32;
-                let n = c1 + 1 - c0;
-                let mut o = 0;
-                while o < n {
-                    chunks[nc] = Chunk {
-                        k: (a + o) as u32,
-                        n: (n - o).min(4) as u32,
-                        gx: (x + o as i32) as f32,
-                        gy,
+                let gy = (y0 + row as i32) as f32;
+                let (mut s0, mut s1) = (lo[l], hi[l]);
+                if t.n_edges > 0 {
+                    let Some(s) = raster::clip_edges(t, gy, (s0, s1)) else {
+                        continue;
                     };
-                    nc += 1;
-                    o += 4;
-                    if nc == CHUNKS {
+                    (s0, s1) = s;
+                }
+                let mut run = Chunk {
+                    k: (row * w) as u32 + (s0 - x0) as u32,
+                    n: (s1 + 1 - s0) as u32,
+                    gx: s0 as f32,
+                    gy,
+                };
+                // The lanes a waiting vector has left take the start of the run; whole
+                // vectors take the rest while it lasts; what remains waits for the next run.
+                let take = |run: &mut Chunk, m: u32| {
+                    let c = Chunk { n: m, ..*run };
+                    run.k += m;
+                    run.n -= m;
+                    run.gx += m as f32;
+                    c
+                };
+                if open {
+                    let m = run.n.min(8 - packs[np].c[0].n);
+                    packs[np].c[1] = take(&mut run, m);
+                    np += 1;
+                    open = false;
+                }
+                loop {
+                    if np == PACKS {
                         // SAFETY: AVX2 (this function's contract).
-                        count += unsafe { full_chunks::<P, K>(t, &chunks, band, tab, h_near) };
-                        nc = 0;
+                        count += unsafe { full_packs::<P, K>(t, &packs, band, tab, h_near) };
+                        np = 0;
                     }
+                    if run.n == 0 {
+                        break;
+                    }
+                    let m = run.n.min(8);
+                    packs[np].c = [take(&mut run, m), Chunk::default()];
+                    if m < 8 {
+                        open = true;
+                        break;
+                    }
+                    np += 1;
                 }
             }
             r += 8;
         }
-        if nc > 0 {
+        np += open as usize;
+        if np > 0 {
             // SAFETY: AVX2 (this function's contract).
-            count += unsafe { full_chunks::<P, K>(t, &chunks[..nc], band, tab, h_near) };
+            count += unsafe { full_packs::<P, K>(t, &packs[..np], band, tab, h_near) };
         }
         count
     }
 
-    /// Eight lanes of plane `p`: four from sample `k0` on (mask `m0`), four from `k1` (`m1`).
+    /// Eight lanes: lane i from `at[0] + i` where `m[0]` has it, from `at[1] + i` where `m[1]`
+    /// has it (disjoint masks), else 0.
     ///
     /// # Safety
-    /// AVX2; the unmasked lanes lie inside the plane.
+    /// AVX2; the unmasked lanes are readable.
     #[inline]
     #[target_feature(enable = "avx2")]
-    unsafe fn load2(p: *const f32, k: [usize; 2], m: [__m128i; 2]) -> V {
+    unsafe fn load2(at: [*const f32; 2], m: [__m256i; 2]) -> V {
         // SAFETY: the caller's contract; masked-off lanes are not accessed.
         unsafe {
-            _mm256_set_m128(
-                _mm_maskload_ps(p.add(k[1]), m[1]),
-                _mm_maskload_ps(p.add(k[0]), m[0]),
+            _mm256_or_ps(
+                _mm256_maskload_ps(at[0], m[0]),
+                _mm256_maskload_ps(at[1], m[1]),
             )
         }
     }
 
-    /// Stores the lanes of `v` that `load2` loads.
-    ///
-    /// # Safety
-    /// As for [`load2`].
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    unsafe fn store2(p: *mut f32, k: [usize; 2], m: [__m128i; 2], v: V) {
-        // SAFETY: the caller's contract; masked-off lanes are not accessed.
-        unsafe {
-            _mm_maskstore_ps(p.add(k[0]), m[0], _mm256_castps256_ps128(v));
-            _mm_maskstore_ps(p.add(k[1]), m[1], _mm256_extractf128_ps::<1>(v));
-        }
-    }
-
-    /// The real body over the chunks of one tet, two chunks (one per 128-bit half) at a time;
-    /// returns the fragments composited. Chunks outside the band's buffers fall back to the
-    /// scalar body.
+    /// The real body over `packs` of one tet; returns the fragments composited. Packs whose
+    /// samples lie outside the band's buffers fall back to the scalar body.
     ///
     /// # Safety
     /// The CPU must have AVX2.
     #[target_feature(enable = "avx2")]
-    pub unsafe fn full_chunks<P: Proj, const K: usize>(
+    unsafe fn full_packs<P: Proj, const K: usize>(
         t: &TetRaster,
-        chunks: &[Chunk],
+        packs: &[Pack],
         band: &mut Band,
         tab: &PreTable,
         h_near: f32,
@@ -467,42 +512,46 @@ pub(super) mod avx2 {
             .chain([band.stop.len(), band.ray_len.len()])
             .min()
             .unwrap_or(0);
-        if chunks.iter().any(|c| c.n > 4 || (c.k + c.n) as usize > len) {
-            return chunks
+        let outside = |c: &Chunk| c.n > 8 || (c.k as usize + c.n as usize) > len;
+        if packs
+            .iter()
+            .any(|p| p.c[0].n + p.c[1].n > 8 || p.c.iter().any(outside))
+        {
+            return packs
                 .iter()
+                .flat_map(|p| p.c)
+                .filter(|c| c.n > 0)
                 .map(|c| raster::full_row::<P, K>(&c.row(t), band, tab, h_near))
                 .sum();
         }
         let f: [[V; 4]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| splat(t.faces[j][i])));
         let u0 = t.u0.map(|x| splat(x));
         let u1 = t.u1.map(|x| splat(x));
-        let lane = _mm256_setr_epi32(0, 1, 2, 3, 0, 1, 2, 3);
+        let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         let lane_f = _mm256_cvtepi32_ps(lane);
         let one = splat(1.0);
         let mut count = 0u64;
-        for pair in chunks.chunks(2) {
-            let c0 = pair[0];
-            let c1 = pair.get(1).copied().unwrap_or(Chunk { n: 0, ..c0 });
-            let k = [c0.k as usize, c1.k as usize];
-            let inb = _mm256_cmpgt_epi32(
-                _mm256_set_m128i(_mm_set1_epi32(c1.n as i32), _mm_set1_epi32(c0.n as i32)),
-                lane,
-            );
-            let m = [
-                _mm256_castsi256_si128(inb),
-                _mm256_extracti128_si256::<1>(inb),
-            ];
-            // SAFETY (all loads and stores below): every chunk's unmasked lanes k..k + n lie
-            // inside every plane (checked above).
+        for p in packs {
+            let [a, b] = p.c;
+            let (na, nb) = (a.n as i32, b.n as i32);
+            let ma = _mm256_cmpgt_epi32(_mm256_set1_epi32(na), lane);
+            let mb = _mm256_andnot_si256(ma, _mm256_cmpgt_epi32(_mm256_set1_epi32(na + nb), lane));
+            let m = [ma, mb];
+            // Lane i of the second run reads sample b.k + i − na.
+            let off = [a.k as usize, (b.k as usize).wrapping_sub(na as usize)];
+            let at = |p: *const f32| off.map(|o| p.wrapping_add(o));
+            // SAFETY (all loads and stores below): every run's unmasked lanes lie inside
+            // every plane (checked above).
             let (al, stop) = unsafe {
                 (
-                    load2(band.rgba[3].as_ptr(), k, m),
-                    load2(band.stop.as_ptr(), k, m),
+                    load2(at(band.rgba[3].as_ptr()), m),
+                    load2(at(band.stop.as_ptr()), m),
                 )
             };
-            let gy = _mm256_set_m128(_mm_set1_ps(c1.gy), _mm_set1_ps(c0.gy));
+            let in_a = _mm256_castsi256_ps(ma);
+            let gy = _mm256_blendv_ps(splat(b.gy), splat(a.gy), in_a);
             let gx = _mm256_add_ps(
-                _mm256_set_m128(_mm_set1_ps(c1.gx), _mm_set1_ps(c0.gx)),
+                _mm256_blendv_ps(splat(b.gx - na as f32), splat(a.gx), in_a),
                 lane_f,
             );
             // As the scalar body: the row's base (c0 + cy·gy), then base + cx·gx.
@@ -520,14 +569,15 @@ pub(super) mod avx2 {
             }
             let live = _mm256_cmp_ps::<_CMP_NGE_UQ>(al, splat(SATURATED));
             let hit = _mm256_cmp_ps::<_CMP_GT_OQ>(hf, hb);
-            let valid = _mm256_and_ps(_mm256_and_ps(live, hit), _mm256_castsi256_ps(inb));
+            let inb = _mm256_castsi256_ps(_mm256_or_si256(ma, mb));
+            let valid = _mm256_and_ps(_mm256_and_ps(live, hit), inb);
             let bits = _mm256_movemask_ps(valid);
             if bits == 0 {
                 continue;
             }
             count += bits.count_ones() as u64;
             // SAFETY: as above.
-            let len = unsafe { load2(band.ray_len.as_ptr(), k, m) };
+            let len = unsafe { load2(at(band.ray_len.as_ptr()), m) };
             let (wf, wb) = if P::PERSP {
                 let r = _mm256_div_ps(one, _mm256_mul_ps(hf, hb));
                 (_mm256_mul_ps(hb, r), _mm256_mul_ps(hf, r))
@@ -544,13 +594,21 @@ pub(super) mod avx2 {
             // SAFETY: AVX2 is enabled in this function.
             let seg = unsafe { segment(tab, uf, ubk, ell, valid) };
             let tr = _mm256_sub_ps(one, al);
+            let vi = _mm256_castps_si256(valid);
+            let sm = [_mm256_and_si256(ma, vi), _mm256_and_si256(mb, vi)];
             for (ch, s) in seg.iter().enumerate() {
-                let p = band.rgba[ch].as_mut_ptr();
-                // SAFETY: as above.
+                let ptr = band.rgba[ch].as_mut_ptr();
+                let dst = off.map(|o| ptr.wrapping_add(o));
+                // SAFETY: as above; only valid lanes are stored.
                 unsafe {
-                    let old = if ch == 3 { al } else { load2(p, k, m) };
+                    let old = if ch == 3 {
+                        al
+                    } else {
+                        load2(dst.map(<*mut f32>::cast_const), m)
+                    };
                     let new = _mm256_add_ps(old, _mm256_mul_ps(tr, *s));
-                    store2(p, k, m, _mm256_blendv_ps(old, new, valid));
+                    _mm256_maskstore_ps(dst[0], sm[0], new);
+                    _mm256_maskstore_ps(dst[1], sm[1], new);
                 }
             }
         }
@@ -672,7 +730,7 @@ mod tests {
             };
             for y in (y0..=y1).step_by(8) {
                 // SAFETY: AVX2 checked above.
-                let (lo, hi, mask) = unsafe { avx2::row_spans(&t, y) };
+                let (lo, hi, mask) = unsafe { avx2::row_spans(&t, y, (i32::MIN, i32::MAX)) };
                 for l in 0..8 {
                     let want = row_span(&t, (y + l as i32) as f32);
                     let got = (mask >> l & 1 == 1).then_some((lo[l], hi[l]));
@@ -726,7 +784,9 @@ mod tests {
                 .iter()
                 .map(|p| geom::DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)),
         );
-        for parallel in [false, true] {
+        // The small image has rows of a few samples (vectors of two runs, runs cut across
+        // vectors), the large one long rows.
+        for (parallel, (w, h)) in [(false, (97, 83)), (true, (97, 83)), (false, (31, 27))] {
             let mut cam = Camera {
                 parallel,
                 ..Camera::default()
@@ -734,13 +794,14 @@ mod tests {
             cam.reset(&bounds, 1.0);
             cam.azimuth(30.0);
             cam.elevation(20.0);
-            let view = FrameView::single(cam, 97, 83);
+            let view = FrameView::single(cam, w, h);
             let (a, fa) = render(&scene, &view, true);
             let (b, fb) = render(&scene, &view, false);
             assert_eq!(fa, fb);
-            assert!(fa > 2000, "{fa} fragments");
+            let n = (w * h) as usize;
+            assert!(fa as usize > n / 4, "{fa} fragments");
             let lit = a.iter().filter(|p| p[3] > 0.05).count();
-            assert!(lit > 500, "{lit} lit pixels");
+            assert!(lit > n / 16, "{lit} lit pixels");
             for (k, (p, q)) in a.iter().zip(&b).enumerate() {
                 assert_eq!(
                     p.map(f32::to_bits),

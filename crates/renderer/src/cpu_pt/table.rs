@@ -152,7 +152,7 @@ impl PreTable {
     /// The base (r, g, b, O) at u, linearly interpolated, clamped outside 0..1.
     #[inline(always)]
     fn base_at(&self, u: f32) -> [f32; 4] {
-        let x = (u * self.scale).clamp(0.0, self.scale);
+        let x = clamp_ps(u * self.scale, 0.0, self.scale);
         let base = self.base();
         let k = (x as usize).min(base.len() - 2);
         let f = x - k as f32;
@@ -297,7 +297,7 @@ impl PreTable {
         let od = (dt * dt * r * ell * self.inv_unit).max(0.0);
         let alpha = 1.0 - fast_exp_neg(od);
         let inv = du * r * alpha;
-        let c = |ch: usize| ((b[ch] - a[ch]) * inv).clamp(0.0, alpha);
+        let c = |ch: usize| clamp_ps((b[ch] - a[ch]) * inv, 0.0, alpha);
         let seg = Segment {
             color: [c(1), c(2), c(3)],
             alpha,
@@ -354,6 +354,19 @@ pub fn fast_exp_neg(x: f32) -> f32 {
     p * f32::from_bits(bits)
 }
 
+/// `x` clamped to `lo..=hi` as x86's `min(max(x, lo), hi)` computes it (MAXPS/MINPS give
+/// their second operand when either is NaN, so a NaN `x` gives `lo`): one instruction each,
+/// and the SIMD body computes the same bits.
+#[inline(always)]
+pub(super) fn clamp_ps(x: f32, lo: f32, hi: f32) -> f32 {
+    let m = if x > lo { x } else { lo };
+    if m < hi {
+        m
+    } else {
+        hi
+    }
+}
+
 /// ⌊x⌋ as an integer (saturating), without a libm call.
 #[inline(always)]
 pub fn floor_i(x: f32) -> i32 {
@@ -383,6 +396,15 @@ pub(super) mod tests {
         }
         assert_eq!(fast_exp_neg(200.0), 0.0);
         assert_eq!(fast_exp_neg(f32::NAN), 0.0);
+    }
+
+    #[test]
+    fn clamp_ps_is_min_of_max() {
+        assert_eq!(clamp_ps(0.5, 0.0, 1.0), 0.5);
+        assert_eq!(clamp_ps(-2.0, 0.0, 1.0), 0.0);
+        assert_eq!(clamp_ps(7.0, 0.0, 1.0), 1.0);
+        assert_eq!(clamp_ps(f32::NAN, 0.25, 1.0), 0.25);
+        assert_eq!(clamp_ps(f32::INFINITY, 0.0, 3.0), 3.0);
     }
 
     #[test]
