@@ -21,11 +21,11 @@
 //!    inside the mesh) and to the opaque surface (the segment is cut at it). Colour and opacity
 //!    come from the cumulative pre-integration tables of [`table`]. Early ray termination at
 //!    α ≥ [`raster::SATURATED`]. Per tet, the entry/exit face pairs that bound each row's
-//!    silhouette span are set up once ([`tet::SpanPair`]); the spans are cut into chunks of
-//!    at most four samples ([`raster::Chunk`]) and two chunks — of the same row or of two
-//!    rows — go through the body per 8-lane AVX2 vector ([`simd`], run-time detected,
-//!    bit-for-bit the scalar body of [`raster::full_row`], which other CPUs use), so the
-//!    short rows of small tets still fill the lanes. A face seen edge-on (the rays in its
+//!    silhouette span are set up once ([`tet::SpanPair`]); the spans are cut into runs of
+//!    at most eight samples ([`raster::Chunk`]) and up to two runs — of the same row or of
+//!    two rows, split where the lanes run out — go through the body per 8-lane AVX2 vector
+//!    ([`simd`], run-time detected, bit-for-bit the scalar body of [`raster::full_row`],
+//!    which other CPUs use), so the short rows of small tets still fill the lanes. A face seen edge-on (the rays in its
 //!    plane: axis views of grids) has no depth along the rays; it bounds the span as an exact
 //!    2-D edge instead, which gives each sample on it to one of the two tets sharing it
 //!    ([`edge`]).
