@@ -11,7 +11,10 @@
 //! - [`selftest`] holds the test bodies that both implementations must pass;
 //! - [`Communicator::exchange_lent`] returns [`Received`] messages that may stay in the
 //!   transport's memory (the MPI implementation lends same-host peers' large messages in place
-//!   from their shared segments; see [`mpi_comm`]).
+//!   from their shared segments; see [`mpi_comm`]);
+//! - [`Communicator::exchange_written`] and [`Communicator::send_written`] send messages that
+//!   the caller writes in place (a [`Writer`] fills each message's bytes where the transport
+//!   sends it from: for the MPI implementation, a block of the shared segment).
 //!
 //! # Tags
 //!
@@ -137,6 +140,21 @@ pub enum ReduceOp {
 /// One message of a batched exchange: `(peer rank, tag, bytes)`.
 pub type Outgoing<'a> = (usize, u32, &'a [u8]);
 
+/// Fills a message of a known length in place: called once with exactly that many bytes
+/// (whose prior contents are unspecified), and must write all of them.
+pub type Writer<'a> = &'a mut dyn FnMut(&mut [u8]);
+
+/// One message of [`Communicator::exchange_written`]: `(peer rank, tag, length, writer)`.
+pub type Written<'a> = (usize, u32, usize, Writer<'a>);
+
+/// A buffer of `len` bytes filled by `write` (for transports that keep messages in their own
+/// buffers).
+pub fn written_vec(len: usize, write: Writer<'_>) -> Vec<u8> {
+    let mut v = vec![0u8; len];
+    write(&mut v);
+    v
+}
+
 /// A communicator: a group of ranks that can exchange byte buffers.
 ///
 /// Collective operations must be called by every rank of the communicator in the same order.
@@ -194,6 +212,28 @@ pub trait Communicator: Send + Sync {
             .into_iter()
             .map(Received::from)
             .collect())
+    }
+
+    /// [`Communicator::exchange_lent`] of messages that each sender writes in place: each
+    /// [`Written`]'s writer fills its message's bytes where the transport sends them from (a
+    /// block of this rank's shared segment for a large message to a same-host peer, so the
+    /// message is written once and never copied). The default writes each into a new buffer.
+    fn exchange_written(
+        &self,
+        sends: &mut [Written<'_>],
+        recvs: &[(usize, u32)],
+    ) -> Result<Vec<Received>> {
+        let bufs: Vec<(usize, u32, Vec<u8>)> = sends
+            .iter_mut()
+            .map(|(dest, tag, len, write)| (*dest, *tag, written_vec(*len, &mut **write)))
+            .collect();
+        let out: Vec<Outgoing<'_>> = bufs.iter().map(|(d, t, b)| (*d, *t, &b[..])).collect();
+        self.exchange_lent(&out, recvs)
+    }
+    /// [`Communicator::send`] of a message of `len` bytes that `write` fills in place (see
+    /// [`Communicator::exchange_written`]).
+    fn send_written(&self, dest: usize, tag: u32, len: usize, write: Writer<'_>) -> Result<()> {
+        self.send_vec(dest, tag, written_vec(len, write))
     }
 
     /// Broadcast `data` from `root`; on other ranks `data` is replaced.

@@ -17,8 +17,10 @@
 //!
 //! Same host: a message of at least [`shm::MIN_SHM_BYTES`] to a rank on this host is copied
 //! once into this rank's shared segment and only a descriptor goes through MPI ([`shm`],
-//! `framing`); `exchange_lent` hands such messages to the caller in place, `recv` and
-//! `exchange` copy them out once. `TESSERA_MPI_SHM=off` turns this off.
+//! `framing`); `exchange_written` and `send_written` let the caller write such a message
+//! straight into the block (no copy at all); `exchange_lent` hands such messages to the
+//! receiver in place, `recv` and `exchange` copy them out once. `TESSERA_MPI_SHM=off` turns
+//! this off.
 //!
 //! Waiting: on a host with more ranks than cores, waits poll non-blocking calls between short
 //! sleeps instead of spinning in MPI, so that idle ranks give their cores to busy ones
@@ -57,7 +59,7 @@ pub use wait::WaitPolicy;
 
 use crate::{
     check_alltoallv_len, check_exchange, check_rank, check_split_args, check_user_tag, CommError,
-    Communicator, Outgoing, Received, ReduceOp, Result,
+    Communicator, Outgoing, Received, ReduceOp, Result, Writer, Written,
 };
 
 /// How long dropping a communicator waits for its pending sends to be received.
@@ -173,6 +175,14 @@ impl MpiComm {
         }
     }
 
+    /// The MPI message that carries a message of `len` bytes filled by `write` to `dest`.
+    fn written(&self, dest: usize, len: usize, write: Writer<'_>) -> Vec<u8> {
+        match self.host_peer(dest) {
+            Some((arena, _)) => framing::outgoing_written(arena, len, write),
+            None => crate::written_vec(len, write),
+        }
+    }
+
     /// Post one send (kept pending until complete; see [`PendingSend`]).
     fn post(&self, dest: usize, tag: u32, data: Cow<'_, [u8]>) -> Result<()> {
         check_rank(dest, self.size)?;
@@ -180,12 +190,15 @@ impl MpiComm {
         count(data.len())?;
         let _g = self.enter();
         let wire = self.outgoing(dest, data).into_owned();
-        let send = PendingSend::post(&self.comm, dest, tag, wire);
+        self.keep_pending(PendingSend::post(&self.comm, dest, tag, wire));
+        Ok(())
+    }
+
+    fn keep_pending(&self, send: PendingSend) {
         self.pending
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .push(send);
-        Ok(())
     }
 
     /// Post `sends`, receive `recvs` in order, then wait for the sends.
@@ -199,6 +212,16 @@ impl MpiComm {
             .iter()
             .map(|&(dest, tag, data)| (dest, tag, self.outgoing(dest, Cow::Borrowed(data))))
             .collect();
+        self.transfer(&wires, recvs)
+    }
+
+    /// Post the MPI messages `wires`, receive `recvs` in order, then wait for the sends
+    /// (the caller holds the MPI lock).
+    fn transfer(
+        &self,
+        wires: &[(usize, u32, Cow<'_, [u8]>)],
+        recvs: &[(usize, u32)],
+    ) -> Result<Vec<Received>> {
         let received = mpi::request::scope(|scope| {
             let requests: Vec<_> = wires
                 .iter()
@@ -412,6 +435,38 @@ impl Communicator for MpiComm {
         recvs: &[(usize, u32)],
     ) -> Result<Vec<Received>> {
         self.exchange_in(sends, recvs)
+    }
+
+    fn exchange_written(
+        &self,
+        sends: &mut [Written<'_>],
+        recvs: &[(usize, u32)],
+    ) -> Result<Vec<Received>> {
+        for (dest, tag, len, _) in sends.iter() {
+            check_rank(*dest, self.size)?;
+            check_user_tag(*tag)?;
+            count(*len)?;
+        }
+        check_exchange(&[], recvs, self.size)?;
+        let _g = self.enter();
+        let wires: Vec<(usize, u32, Cow<'_, [u8]>)> = sends
+            .iter_mut()
+            .map(|(dest, tag, len, write)| {
+                let wire = self.written(*dest, *len, &mut **write);
+                (*dest, *tag, Cow::Owned(wire))
+            })
+            .collect();
+        self.transfer(&wires, recvs)
+    }
+
+    fn send_written(&self, dest: usize, tag: u32, len: usize, write: Writer<'_>) -> Result<()> {
+        check_rank(dest, self.size)?;
+        check_user_tag(tag)?;
+        count(len)?;
+        let _g = self.enter();
+        let wire = self.written(dest, len, write);
+        self.keep_pending(PendingSend::post(&self.comm, dest, tag, wire));
+        Ok(())
     }
 
     fn broadcast(&self, root: usize, data: &mut Vec<u8>) -> Result<()> {

@@ -24,6 +24,7 @@ pub const BODIES: &[(&str, Body)] = &[
     ("split_thirds", split_thirds),
     ("sendrecv_shifts", sendrecv_shifts),
     ("lent_messages", lent_messages),
+    ("written_messages", written_messages),
     ("argument_errors", argument_errors),
 ];
 
@@ -438,6 +439,74 @@ pub fn lent_messages(c: &dyn Communicator) -> Result<(), String> {
     }
     check(&second)?;
     drop(second);
+    step("barrier", c.barrier())
+}
+
+/// Messages of [`LENT_SIZES`] to self and both ring neighbours written in place by
+/// `exchange_written` (each writer called once, with its message's length) and held all at
+/// once, then one by `send_written` and `recv`, checking every byte.
+pub fn written_messages(c: &dyn Communicator) -> Result<(), String> {
+    let (n, r) = (c.size(), c.rank());
+    let mut peers = vec![r, (r + 1) % n, (r + n - 1) % n];
+    peers.sort_unstable();
+    peers.dedup();
+    let mut calls: Vec<(usize, usize, usize, usize)> = Vec::new();
+    for &p in &peers {
+        for (k, &len) in LENT_SIZES.iter().enumerate() {
+            calls.push((p, k, len, 0));
+        }
+    }
+    let mut writers: Vec<_> = calls
+        .iter_mut()
+        .map(|(p, k, len, called)| {
+            let (p, k, len) = (*p, *k, *len);
+            move |out: &mut [u8]| {
+                *called += 1;
+                let want = pattern(r, p, 30 + k, len);
+                let m = out.len().min(want.len());
+                out[..m].copy_from_slice(&want[..m]);
+            }
+        })
+        .collect();
+    let mut sends: Vec<crate::Written<'_>> = writers
+        .iter_mut()
+        .enumerate()
+        .map(|(i, w)| {
+            let (p, k) = (peers[i / LENT_SIZES.len()], i % LENT_SIZES.len());
+            (p, k as u32, LENT_SIZES[k], w as crate::Writer<'_>)
+        })
+        .collect();
+    let recvs: Vec<(usize, u32)> = peers
+        .iter()
+        .flat_map(|&p| (0..LENT_SIZES.len() as u32).map(move |k| (p, k)))
+        .collect();
+    let got = step("exchange_written", c.exchange_written(&mut sends, &recvs))?;
+    drop(sends);
+    drop(writers);
+    for &(p, k, _, called) in &calls {
+        expect(&format!("writer calls for {p}/{k}"), &called, &1)?;
+    }
+    expect("exchange_written count", &got.len(), &recvs.len())?;
+    for (&(p, k), m) in recvs.iter().zip(&got) {
+        let want = pattern(p, r, 30 + k as usize, LENT_SIZES[k as usize]);
+        if m[..] != want[..] {
+            return Err(format!("written message {k} from {p}: wrong bytes"));
+        }
+    }
+    for &p in &peers {
+        let len = LENT_SIZES[2];
+        let mut write = |out: &mut [u8]| out.copy_from_slice(&pattern(r, p, 40, len));
+        step("send_written", c.send_written(p, 40, len, &mut write))?;
+    }
+    for &p in &peers {
+        let got = step("recv", c.recv(p, 40))?;
+        expect(
+            &format!("recv from {p}"),
+            &got,
+            &pattern(p, r, 40, LENT_SIZES[2]),
+        )?;
+    }
+    drop(got);
     step("barrier", c.barrier())
 }
 

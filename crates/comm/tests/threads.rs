@@ -55,6 +55,7 @@ body_tests!(
     split_thirds,
     sendrecv_shifts,
     lent_messages,
+    written_messages,
     argument_errors,
 );
 

@@ -239,7 +239,7 @@ pub fn strategy_cases(p: usize, seed: u64, shape: Shape) -> Vec<Case> {
 
 /// IceT's edge cases, each under every multi-tile strategy and both modes: blank tiles, a rank
 /// contributing nothing, a rank whose box is behind the viewer, a display rank with no data, all-transparent images, a coloured
-/// background in over mode, and a strategy refusing ordered over.
+/// background in over mode, a strategy refusing ordered over, and dense images read in place.
 pub fn edge_cases(p: usize, seed: u64) -> Vec<Case> {
     let mut out = Vec::new();
     for (i, m) in MultiTile::ALL.into_iter().enumerate() {
@@ -314,6 +314,32 @@ pub fn edge_cases(p: usize, seed: u64) -> Vec<Case> {
             }
             let mut c = base(6, SingleImage::TreeBalanced);
             c.name = format!("order-refusing strategy: {}", c.name);
+            out.push(c);
+            // Every rank covers every tile with every pixel active, in RGBA32F: the images are
+            // read in place and the tiles laid out row-major; tiles up to 64 × 64 pixels, so
+            // that messages reach the MPI transport's shared-memory size.
+            let single = [SingleImage::Bswap, SingleImage::RadixK][i % 2];
+            let shape = Shape {
+                max_side: 64,
+                max_grid: 2,
+            };
+            let mut c = random_case(
+                p,
+                seed ^ (8000 + i as u64 * 10 + z as u64),
+                m,
+                single,
+                z,
+                shape,
+            );
+            for fp in &mut c.footprints {
+                for (f, t) in fp.iter_mut().zip(&c.tiles) {
+                    *f = Some(t.rect);
+                }
+            }
+            c.fill = Fill::Random { active: 100 };
+            c.opts.format = ColorFormat::Rgba32F;
+            c.opts.interlace = true;
+            c.name = format!("dense images read in place: {}", c.name);
             out.push(c);
         }
     }

@@ -3,7 +3,7 @@
 
 use crate::assemble::{assemble, Segment};
 use crate::image::Image;
-use crate::layout::{Footprint, Layout};
+use crate::layout::{all_active, Footprint, Layout};
 use crate::net::Net;
 use crate::plan::{plan_tiles, Contributors, TilePlan};
 use crate::pool;
@@ -35,23 +35,37 @@ pub fn composite(
 ) -> Result<(Vec<TileOutput>, FrameStats), CompositeError> {
     let t0 = Instant::now();
     let (p, me) = (comm.size(), comm.rank());
-    let local = validate(p, tiles, mine, opts);
+    let z = opts.mode == Mode::Z;
+    // Which of my images cover their whole tile with every pixel active.
+    let local = validate(p, tiles, mine, opts).map(|c| {
+        let full: Vec<bool> = c
+            .iter()
+            .map(|(t, img)| img.rect == tiles[*t].rect && all_active(img, z))
+            .collect();
+        (c, full)
+    });
     let payload = match &local {
-        Ok(c) => encode_footprints(c),
+        Ok((c, full)) => encode_footprints(c, full),
         Err(msg) => [&[1u8][..], msg.as_bytes()].concat(),
     };
     let all = comm.allgather(&payload)?;
-    let contrib = gather_contributors(&all, tiles, opts)?;
+    let (contrib, dense) = gather_contributors(&all, tiles, opts)?;
     let mine = local.map_err(|msg| CompositeError::Invalid { rank: me, msg })?;
     let pixels: Vec<usize> = tiles.iter().map(|t| t.rect.area() as usize).collect();
     let displays: Vec<usize> = tiles.iter().map(|t| t.display_rank).collect();
     let plans = plan_tiles(p, &pixels, &displays, &contrib, opts)?;
 
-    let z = opts.mode == Mode::Z;
     let mut net = Net::new(comm, opts.format, opts.compress, z);
+    let frame = Frame {
+        tiles,
+        contrib: &contrib,
+        dense: &dense,
+        plans: &plans,
+        opts,
+    };
     // A communication error returns at once: peers waiting on this rank then fail in their
     // communicator (thread ranks report PeerFailed; MPI errors abort the job).
-    let out = run_frame(&mut net, tiles, &contrib, &plans, mine, opts)?;
+    let out = run_frame(&mut net, &frame, mine)?;
     // Agree on deferred failures (bad messages): the lowest failing rank, or none.
     let mut flag = [if net.deferred.is_some() {
         me as u64
@@ -135,24 +149,29 @@ fn validate(
     Ok(out)
 }
 
-fn encode_footprints(c: &[(usize, Image)]) -> Vec<u8> {
+/// The length of one footprint record: tile index (u32), rect (4 × i64), full flag (u8).
+const RECORD: usize = 37;
+
+fn encode_footprints(c: &[(usize, Image)], full: &[bool]) -> Vec<u8> {
     let mut b = vec![0u8];
-    for (t, img) in c {
+    for ((t, img), &f) in c.iter().zip(full) {
         b.extend_from_slice(&(*t as u32).to_le_bytes());
         for v in [img.rect.x, img.rect.y, img.rect.w, img.rect.h] {
             b.extend_from_slice(&v.to_le_bytes());
         }
+        b.push(u8::from(f));
     }
     b
 }
 
-/// Per tile: contributors in blend order with their footprint areas; an error if any rank
+/// Per tile: contributors in blend order with their footprint areas, and whether the tile is
+/// dense (every contribution covers it with every pixel active); an error if any rank
 /// reported one (the lowest such rank's message, on every rank).
 fn gather_contributors(
     all: &[Vec<u8>],
     tiles: &[TileSpec],
     opts: &Options,
-) -> Result<Contributors, CompositeError> {
+) -> Result<(Contributors, Vec<bool>), CompositeError> {
     if let Some((rank, b)) = all.iter().enumerate().find(|(_, b)| b.first() != Some(&0)) {
         return Err(CompositeError::Invalid {
             rank,
@@ -160,17 +179,18 @@ fn gather_contributors(
         });
     }
     let mut contrib: Contributors = vec![Vec::new(); tiles.len()];
+    let mut dense = vec![true; tiles.len()];
     for (rank, b) in all.iter().enumerate() {
         let body = &b[1..];
-        if body.len() % 36 != 0 {
+        if body.len() % RECORD != 0 {
             return Err(CompositeError::Decode {
                 from: rank,
                 msg: format!("footprint list of {} bytes", body.len()),
             });
         }
-        for rec in body.chunks_exact(36) {
+        for rec in body.chunks_exact(RECORD) {
             let t = u32::from_le_bytes([rec[0], rec[1], rec[2], rec[3]]) as usize;
-            let v: Vec<i64> = rec[4..]
+            let v: Vec<i64> = rec[4..RECORD - 1]
                 .chunks_exact(8)
                 .map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
                 .collect();
@@ -181,26 +201,44 @@ fn gather_contributors(
                     msg: format!("footprint {r:?} for tile index {t}"),
                 });
             }
+            dense[t] &= rec[RECORD - 1] == 1 && r == tiles[t].rect;
             contrib[t].push((rank, r));
         }
+    }
+    for (d, c) in dense.iter_mut().zip(&contrib) {
+        *d &= !c.is_empty();
     }
     if let Mode::Over { order } = &opts.mode {
         let mut pos = vec![0usize; order.len()];
         order.iter().enumerate().for_each(|(i, &r)| pos[r] = i);
         contrib.iter_mut().for_each(|c| c.sort_by_key(|x| pos[x.0]));
     }
-    Ok(contrib)
+    Ok((contrib, dense))
+}
+
+/// What every rank knows about the frame after planning.
+struct Frame<'f> {
+    tiles: &'f [TileSpec],
+    contrib: &'f Contributors,
+    /// By tile: every contribution covers the tile with every pixel active.
+    dense: &'f [bool],
+    plans: &'f [Option<TilePlan>],
+    opts: &'f Options,
 }
 
 /// Everything after planning; returns the displayed tiles.
 fn run_frame(
     net: &mut Net<'_>,
-    tiles: &[TileSpec],
-    contrib: &Contributors,
-    plans: &[Option<TilePlan>],
-    mine: Vec<(usize, Image)>,
-    opts: &Options,
+    frame: &Frame<'_>,
+    (mine, full): (Vec<(usize, Image)>, Vec<bool>),
 ) -> Result<Vec<TileOutput>, CompositeError> {
+    let Frame {
+        tiles,
+        contrib,
+        dense,
+        plans,
+        opts,
+    } = *frame;
     let me = net.comm.rank();
     let p = net.comm.size();
     let op = if net.z { Op::Z } else { Op::Over };
@@ -214,7 +252,9 @@ fn run_frame(
     let mut geo: HashMap<usize, (Layout, Vec<Option<Footprint>>)> = HashMap::new();
     for t in (0..tiles.len()).filter(|&t| involved(t)) {
         let r = tiles[t].rect;
-        let layout = Layout::new(r.w as usize, r.h as usize, opts.interlace).ok_or_else(|| {
+        // Interlacing balances sparse images; a dense tile is read in place, row-major.
+        let interlace = opts.interlace && !dense[t];
+        let layout = Layout::new(r.w as usize, r.h as usize, interlace).ok_or_else(|| {
             CompositeError::Invalid {
                 rank: me,
                 msg: format!("tile {} too large", tiles[t].id),
@@ -229,16 +269,14 @@ fn run_frame(
     }
     let tag = |t: usize| TAG_BASE + (t as u32) * 256;
 
-    // Phase 1: my images to the members whose chunks hold them.
-    let mut kept: HashMap<usize, Sparse> = HashMap::new();
-    for (t, img) in mine {
+    // Phase 1: my images to the members whose chunks hold them (read in place when dense).
+    let mut kept: HashMap<usize, View<'_>> = HashMap::new();
+    for (&(t, ref img), &full) in mine.iter().zip(&full) {
         let (Some(plan), Some((layout, _))) = (&plans[t], geo.get(&t)) else {
             continue;
         };
         let t0 = Instant::now();
-        let s = layout.sparse_of(&tiles[t].rect, &img, net.z);
-        // The image's pages are mapped: they carry this frame's messages or final tile.
-        pool::give_bytes(img.color);
+        let s = layout.view_of(&tiles[t].rect, img, net.z, full && dense[t]);
         net.stats.compress_s += t0.elapsed().as_secs_f64();
         let owner = plan
             .chunks
@@ -246,7 +284,7 @@ fn run_frame(
             .position(|c| c.contains(&me))
             .map(|j| plan.members[j]);
         match owner {
-            Some(o) if o != me => net.send(o, tag(t) + TAG_CHUNK, &s.view())?,
+            Some(o) if o != me => net.send(o, tag(t) + TAG_CHUNK, &s)?,
             _ => {
                 kept.insert(t, s);
             }
@@ -254,7 +292,7 @@ fn run_frame(
     }
 
     // Phase 2: each group I belong to, in tile order.
-    let mut finals: HashMap<usize, Piece> = HashMap::new();
+    let mut finals: HashMap<usize, Piece<'static>> = HashMap::new();
     for (t, plan) in plans.iter().enumerate() {
         let Some(plan) = plan else { continue };
         let Some(j) = plan.members.iter().position(|&m| m == me) else {
@@ -269,15 +307,14 @@ fn run_frame(
             .collect();
         let bufs = net.exchange(&[], &others)?;
         let mut got = net.decode_all(&bufs, &others).into_iter();
-        let mut own = kept.remove(&t).map(View::from);
+        let mut own = kept.remove(&t);
         let imgs: Vec<Option<View<'_>>> = plan.chunks[j]
             .iter()
             .map(|&c| if c == me { own.take() } else { got.next() })
             .collect();
         let start = net
             .blend_all(imgs, op)
-            .map(View::into_owned)
-            .unwrap_or_else(|| Sparse::empty(n, net.z));
+            .unwrap_or_else(|| Sparse::empty(n, net.z).into());
         let group = Group {
             fps,
             w: layout.w,
@@ -285,18 +322,27 @@ fn run_frame(
             op,
             tag: tag(t),
         };
-        let piece = group.run(net, &plan.schedule, &plan.members, &plan.chunks, j, start)?;
+        let d = tiles[t].display_rank;
+        let team = (&plan.members[..], &plan.chunks[..], j);
+        let collect = (d != me).then_some((d, tag(t) + TAG_COLLECT));
+        let piece = group
+            .run(net, &plan.schedule, team, start, collect)?
+            .filter(|pc| !pc.sent);
         if let Some(pc) = piece {
             if group.touches(&plan.chunks, pc.lo, pc.hi) {
-                let d = tiles[t].display_rank;
                 if d == me {
-                    finals.insert(t, pc);
+                    finals.insert(t, pc.owned());
                 } else {
-                    net.send(d, tag(t) + TAG_COLLECT, &pc.img.view())?;
+                    net.send(d, tag(t) + TAG_COLLECT, &pc.img)?;
                 }
             }
         }
     }
+
+    // The images' pages are mapped: they carry the final tiles.
+    drop(kept);
+    mine.into_iter()
+        .for_each(|(_, img)| pool::give_bytes(img.color));
 
     // Phase 3: collect my display tiles.
     let mut out = Vec::new();
@@ -309,7 +355,7 @@ fn run_frame(
         let n = layout.pixels();
         let bg = opts.background;
         let mut ranges: Vec<((usize, usize), Held)> = Vec::new();
-        let mut mine: Option<Sparse> = None;
+        let mut mine: Option<View<'static>> = None;
         let mut recvs = Vec::new();
         if let Some(plan) = &plans[t] {
             let group = Group {
@@ -341,7 +387,7 @@ fn run_frame(
         let bufs = net.exchange(&[], &recvs)?;
         let got = net.decode_all(&bufs, &recvs);
         let t0 = Instant::now();
-        let own = mine.as_ref().map(Sparse::view);
+        let own = mine.as_ref().map(View::reborrow);
         let segs: Vec<Segment<'_>> = ranges
             .iter()
             .map(|&((lo, hi), src)| Segment {

@@ -4,9 +4,10 @@
 
 use crate::image::{ColorFormat, Image};
 use crate::runs::Builder;
-use crate::sparse::Sparse;
+use crate::sparse::{Sparse, View};
 use crate::FAR_DEPTH;
 use geom::Rect;
+use std::borrow::Cow;
 
 /// Pixel order of one tile of `w × h` pixels: linear index `i` is row `slot_row[i / w]`,
 /// column `i % w`.
@@ -98,6 +99,34 @@ impl Layout {
         b.finish()
     }
 
+    /// `img` in this layout, read in place when it can be: a row-major layout, an image that
+    /// covers the whole tile with every pixel active (`full`, see [`all_active`]); else its
+    /// sparse form ([`Layout::sparse_of`]).
+    pub(crate) fn view_of<'i>(&self, tile: &Rect, img: &'i Image, z: bool, full: bool) -> View<'i> {
+        let n = self.pixels();
+        let row_major = self
+            .slot_row
+            .iter()
+            .enumerate()
+            .all(|(i, &r)| r as usize == i);
+        let covers = img.rect == *tile && img.pixel_count() == n;
+        let color = (img.format == ColorFormat::Rgba32F && cfg!(target_endian = "little"))
+            .then(|| bytemuck::try_cast_slice::<u8, [f32; 4]>(&img.color).ok())
+            .flatten();
+        let depth = img.depth.as_deref().filter(|d| d.len() == n);
+        match color {
+            Some(c) if full && row_major && covers && c.len() == n && (!z || depth.is_some()) => {
+                View {
+                    len: n,
+                    runs: Cow::Owned(if n > 0 { vec![[0, n as u32]] } else { vec![] }),
+                    color: Cow::Borrowed(c),
+                    depth: depth.filter(|_| z).map(Cow::Borrowed),
+                }
+            }
+            _ => self.sparse_of(tile, img, z).into(),
+        }
+    }
+
     /// For each row of the tile, top to bottom, its slot in the layout order.
     pub(crate) fn slots_by_row(&self) -> Vec<u32> {
         let mut inv = vec![0u32; self.h];
@@ -105,6 +134,29 @@ impl Layout {
             inv[row as usize] = slot as u32;
         }
         inv
+    }
+}
+
+/// Whether every pixel of `img` is active (over mode: alpha > 0; z mode, `z`: depth nearer
+/// than [`FAR_DEPTH`]), checked for RGBA32F images that can be read in place (others:
+/// `false`; they are converted anyway). One read of the alpha (or depth) channel.
+pub(crate) fn all_active(img: &Image, z: bool) -> bool {
+    if img.format != ColorFormat::Rgba32F || img.pixel_count() == 0 {
+        return false;
+    }
+    // Blocks of pixels tested without branches, stopping at the first block with a miss.
+    const BLOCK: usize = 1024;
+    match (&img.depth, z) {
+        (Some(d), true) => d
+            .chunks(BLOCK)
+            .all(|b| b.iter().fold(true, |a, &v| a & (v < FAR_DEPTH))),
+        (None, true) => false,
+        (_, false) => match bytemuck::try_cast_slice::<u8, [f32; 4]>(&img.color) {
+            Ok(c) if cfg!(target_endian = "little") => c
+                .chunks(BLOCK)
+                .all(|b| b.iter().fold(true, |a, p| a & (p[3] > 0.0))),
+            _ => false,
+        },
     }
 }
 
@@ -175,6 +227,51 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn full_covering_images_are_read_in_place_row_major_only() {
+        let tile = Rect::new(4, 2, 3, 4);
+        let px: Vec<[f32; 4]> = (0..12)
+            .map(|i| [0.0, 0.5, 0.0, 0.25 + i as f32 / 64.0])
+            .collect();
+        let depth: Vec<f32> = (0..12).map(|i| i as f32 / 16.0).collect();
+        let f = ColorFormat::Rgba32F;
+        let img = Image::from_rgba_f32(tile, f, &px, Some(depth.clone())).unwrap();
+        assert!(all_active(&img, false) && all_active(&img, true));
+        let rows = Layout::new(3, 4, false).unwrap();
+        let interlaced = Layout::new(3, 4, true).unwrap();
+        for z in [false, true] {
+            let v = rows.view_of(&tile, &img, z, true);
+            assert!(matches!(v.color, Cow::Borrowed(_)), "z {z}");
+            assert_eq!((v.active(), v.runs.as_ref()), (12, &[[0u32, 12]][..]));
+            assert_eq!(v.depth.is_some(), z);
+            // The same image as the scan builds it.
+            assert_eq!(v.into_owned(), rows.sparse_of(&tile, &img, z));
+            // Interlaced, not full, or not covering the tile: converted.
+            let v = interlaced.view_of(&tile, &img, z, true);
+            assert!(matches!(v.color, Cow::Owned(_)));
+            assert_eq!(v.into_owned(), interlaced.sparse_of(&tile, &img, z));
+            assert!(matches!(
+                rows.view_of(&tile, &img, z, false).color,
+                Cow::Owned(_)
+            ));
+        }
+        let part = Rect::new(4, 2, 3, 3);
+        let small = Image::from_rgba_f32(part, f, &px[..9], None).unwrap();
+        let v = rows.view_of(&tile, &small, false, true);
+        assert!(matches!(v.color, Cow::Owned(_)));
+        assert_eq!((v.len, v.active()), (12, 9));
+        // One transparent pixel (or one far depth) and the image is not all active; other
+        // formats are never read in place.
+        let mut holes = px.clone();
+        holes[7][3] = 0.0;
+        let mut far = depth;
+        far[11] = FAR_DEPTH;
+        let img = Image::from_rgba_f32(tile, f, &holes, Some(far)).unwrap();
+        assert!(!all_active(&img, false) && !all_active(&img, true));
+        let img = Image::from_rgba_f32(tile, ColorFormat::Rgba16F, &px, None).unwrap();
+        assert!(!all_active(&img, false));
     }
 
     #[test]

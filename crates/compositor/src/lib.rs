@@ -5,11 +5,15 @@
 //! final tile, background applied once underneath. Images travel as sparse run-length images
 //! (runs of inactive/active pixel counts, active pixels only, dense fallback, optional lz4).
 //!
-//! Data movement per frame: a contribution is read once into its sparse form; the pieces a
-//! strategy splits off borrow its pixels; each message is written in one pass (header, runs,
-//! pixels) and handed to the communicator without a further copy; received RGBA32F messages
-//! are blended in place (no decoding copy); the display rank writes each pixel of the final
-//! tile once, background included.
+//! Data movement per frame: a contribution is read once into its sparse form, or not at all
+//! when the tile is dense (every contribution covers the tile with every pixel active, RGBA32F:
+//! the tile is then laid out row-major and the image read in place); the pieces a strategy
+//! splits off borrow its pixels; each message is written once, in one pass (header, runs,
+//! pixels), where the communicator sends it from (`Communicator::exchange_written`: a block of
+//! the shared segment for a same-host peer); a radix-k member's last blend of full pieces is
+//! written straight into its message to the display rank; received RGBA32F messages are
+//! blended in place (no decoding copy); the display rank writes each pixel of the final tile
+//! once, background included.
 //!
 //! Conventions: colours are premultiplied; over is `C = C_front + (1 − α_front)·C_back`. In
 //! over mode a pixel is inactive when its alpha is 0; in z mode when its depth is not nearer
@@ -194,6 +198,8 @@ pub struct Options {
     /// Colour format on the wire and of the final tiles.
     pub format: ColorFormat,
     /// Reorder image rows so that each rank's share samples the whole tile (IceT's default).
+    /// Not applied to a dense tile (every contribution covers it with every pixel active), whose
+    /// shares are balanced anyway and whose images are then read in place.
     pub interlace: bool,
 }
 

@@ -6,10 +6,15 @@ use crate::image::ColorFormat;
 use crate::pool;
 use crate::sparse::{Op, Sparse, View};
 use crate::stats::FrameStats;
-use crate::wire::{decode_view, encode_view};
+use crate::wire::{decode_view, encode_full_into, encode_into, encode_view, encoded_len, full_len};
 use crate::CompositeError;
 use comm::Communicator;
 use std::time::Instant;
+
+thread_local! {
+    /// Seconds spent writing messages inside the current communicator call.
+    static ENCODE_S: std::cell::Cell<f64> = const { std::cell::Cell::new(0.0) };
+}
 
 /// A receive: `(source rank, tag, pixel count)`.
 pub(crate) type Recv = (usize, u32, usize);
@@ -75,44 +80,90 @@ impl<'a> Net<'a> {
         s
     }
 
-    /// Send one image (buffered; never waits for the receiver; the message is not copied).
+    /// Send one image (buffered; never waits for the receiver). Without lz4 the message is
+    /// written once, where the communicator sends it from.
     pub(crate) fn send(
         &mut self,
         dest: usize,
         tag: u32,
         s: &View<'_>,
     ) -> Result<(), CompositeError> {
-        let b = self.encode(s);
-        let t = Instant::now();
-        self.comm.send_vec(dest, tag, b)?;
-        self.stats.comm_s += t.elapsed().as_secs_f64();
+        if self.lz4 {
+            let b = self.encode(s);
+            let t = Instant::now();
+            self.comm.send_vec(dest, tag, b)?;
+            self.stats.comm_s += t.elapsed().as_secs_f64();
+        } else {
+            ENCODE_S.with(|c| c.set(0.0));
+            let t = Instant::now();
+            let (len, mut write) = self.writer(s);
+            self.comm.send_written(dest, tag, len, &mut write)?;
+            self.take_encode_time(t);
+        }
         Ok(())
     }
 
+    /// Split the time since `t` into the writers' (compression) and the communicator's.
+    fn take_encode_time(&mut self, t: Instant) {
+        let encode = ENCODE_S.with(std::cell::Cell::take);
+        self.stats.compress_s += encode;
+        self.stats.comm_s += (t.elapsed().as_secs_f64() - encode).max(0.0);
+    }
+
+    /// The length of `s`'s message without lz4 and a writer that fills it (counted and
+    /// timed as compression, at the time it runs).
+    fn writer<'s>(&mut self, s: &'s View<'_>) -> (usize, impl FnMut(&mut [u8]) + 's) {
+        let len = encoded_len(s, self.format);
+        self.stats.bytes_sent += len as u64;
+        self.stats.messages_sent += 1;
+        let format = self.format;
+        (len, move |out: &mut [u8]| {
+            let t = Instant::now();
+            encode_into(s, format, out);
+            ENCODE_S.with(|c| c.set(c.get() + t.elapsed().as_secs_f64()));
+        })
+    }
+
     /// Post `sends` and the receives `recvs` at once; the messages in `recvs` order (read them
-    /// with [`Net::decode_all`]). The send buffers go back to the pool once sent.
+    /// with [`Net::decode_all`]). Without lz4 each message is written once, where the
+    /// communicator sends it from; with lz4 the buffers go back to the pool once sent.
     pub(crate) fn exchange(
         &mut self,
         sends: &[(usize, u32, &View<'_>)],
         recvs: &[Recv],
     ) -> Result<Messages, CompositeError> {
-        let bufs: Vec<(usize, u32, Vec<u8>)> = sends
-            .iter()
-            .map(|&(d, t, s)| (d, t, self.encode(s)))
-            .collect();
-        let out: Vec<comm::Outgoing<'_>> = bufs
-            .iter()
-            .map(|(d, t, b)| (*d, *t, b.as_slice()))
-            .collect();
         let want: Vec<(usize, u32)> = recvs.iter().map(|&(s, t, _)| (s, t)).collect();
+        ENCODE_S.with(|c| c.set(0.0));
         let t = Instant::now();
-        let got = if out.is_empty() && want.is_empty() {
+        let got = if sends.is_empty() && want.is_empty() {
             Vec::new()
+        } else if self.lz4 {
+            let bufs: Vec<(usize, u32, Vec<u8>)> = sends
+                .iter()
+                .map(|&(d, t, s)| (d, t, self.encode(s)))
+                .collect();
+            let out: Vec<comm::Outgoing<'_>> = bufs
+                .iter()
+                .map(|(d, t, b)| (*d, *t, b.as_slice()))
+                .collect();
+            let got = self.comm.exchange_lent(&out, &want)?;
+            bufs.into_iter().for_each(|(_, _, b)| pool::give_bytes(b));
+            got
         } else {
-            self.comm.exchange_lent(&out, &want)?
+            let mut writers: Vec<_> = sends
+                .iter()
+                .map(|&(d, t, s)| {
+                    let (len, w) = self.writer(s);
+                    (d, t, len, w)
+                })
+                .collect();
+            let mut out: Vec<comm::Written<'_>> = writers
+                .iter_mut()
+                .map(|(d, t, len, w)| (*d, *t, *len, w as comm::Writer<'_>))
+                .collect();
+            self.comm.exchange_written(&mut out, &want)?
         };
-        self.stats.comm_s += t.elapsed().as_secs_f64();
-        bufs.into_iter().for_each(|(_, _, b)| pool::give_bytes(b));
+        self.take_encode_time(t);
         if got.len() != recvs.len() {
             return Err(CompositeError::Comm(comm::CommError::Invalid(format!(
                 "{} messages for {} receives",
@@ -133,19 +184,56 @@ impl<'a> Net<'a> {
     }
 
     /// Receive one image from each of `recvs` and blend each behind `front`, in order.
-    pub(crate) fn receive_behind(
+    pub(crate) fn receive_behind<'f>(
         &mut self,
-        front: Sparse,
+        front: View<'f>,
         recvs: &[Recv],
         op: Op,
-    ) -> Result<Sparse, CompositeError> {
+    ) -> Result<View<'f>, CompositeError> {
         let bufs = self.exchange(&[], recvs)?;
         let mut acc = front;
         for back in self.decode_all(&bufs, recvs) {
-            let next = self.blend(&acc.view(), &back, op);
-            acc = next;
+            acc = self.blend(&acc, &back, op).into();
         }
         Ok(acc)
+    }
+
+    /// Send the blend of `layers` (front to back) to `dest` as it is computed, straight into
+    /// the message, when every layer is full (every pixel active) and lz4 is off: `true`
+    /// then; else `false` and nothing is sent (blend and send the usual way).
+    pub(crate) fn send_blended(
+        &mut self,
+        dest: usize,
+        tag: u32,
+        layers: &[&View<'_>],
+        op: Op,
+    ) -> Result<bool, CompositeError> {
+        let z = op == Op::Z;
+        let Some(n) = layers.first().map(|v| v.len) else {
+            return Ok(false);
+        };
+        if self.lz4 || !layers.iter().all(|v| v.len == n && v.is_full(z)) {
+            return Ok(false);
+        }
+        let format = self.format;
+        let len = full_len(n, format, z);
+        self.stats.bytes_sent += len as u64;
+        self.stats.messages_sent += 1;
+        ENCODE_S.with(|c| c.set(0.0));
+        let t = Instant::now();
+        let mut write = |out: &mut [u8]| {
+            let t = Instant::now();
+            encode_full_into(n, format, z, out, |at, c, d| {
+                View::blend_full_into(layers, at, op, c, d);
+            });
+            ENCODE_S.with(|c| c.set(c.get() + t.elapsed().as_secs_f64()));
+        };
+        self.comm.send_written(dest, tag, len, &mut write)?;
+        // The writer's time is blending (and writing the message as it goes).
+        let blend = ENCODE_S.with(std::cell::Cell::take);
+        self.stats.blend_s += blend;
+        self.stats.comm_s += (t.elapsed().as_secs_f64() - blend).max(0.0);
+        Ok(true)
     }
 
     /// Blend, timed.
@@ -170,5 +258,62 @@ impl<'a> Net<'a> {
             });
         }
         acc
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::runs::Builder;
+
+    /// A full image of `n` pixels (with depth for `z`), varied by `salt`.
+    fn full(n: usize, z: bool, salt: u32) -> Sparse {
+        let mut b = Builder::new(z);
+        for k in 0..n as u32 {
+            let a = ((k * 7 + salt) % 13 + 1) as f32 / 16.0;
+            let d = ((k * 5 + salt * 3) % 11) as f32 / 12.0;
+            b.push_one([a * 0.5, a * 0.25, a * 0.125, a], d);
+        }
+        b.finish()
+    }
+
+    #[test]
+    fn blended_messages_equal_blend_then_encode() {
+        for (z, format) in [(false, ColorFormat::Rgba32F), (true, ColorFormat::Rgba16F)] {
+            let op = if z { Op::Z } else { Op::Over };
+            let n = 150;
+            let imgs = [full(n, z, 1), full(n, z, 2), full(n, z, 3)];
+            let views: Vec<View<'_>> = imgs.iter().map(Sparse::view).collect();
+            let layers: Vec<&View<'_>> = views.iter().collect();
+            let mut want = views[0].clone();
+            for v in &views[1..] {
+                want = View::blend(&want, v, op).into();
+            }
+            let want = encode_view(&want, format, false);
+            let got = comm::threads::run_ok(2, |c| {
+                let mut net = Net::new(c, format, false, z);
+                if c.rank() == 0 {
+                    // Not every layer full, or lz4 on: nothing is sent.
+                    let mut holes = imgs[1].clone();
+                    holes.runs = vec![[1, n as u32 - 1]];
+                    holes.color.pop();
+                    if let Some(d) = &mut holes.depth {
+                        d.pop();
+                    }
+                    let partial = [&views[0], &holes.view()];
+                    assert!(!net.send_blended(1, 5, &partial[..], op).unwrap());
+                    net.lz4 = true;
+                    assert!(!net.send_blended(1, 5, &layers, op).unwrap());
+                    net.lz4 = false;
+                    assert!(net.send_blended(1, 5, &layers, op).unwrap());
+                    assert_eq!(net.stats.messages_sent, 1);
+                    assert_eq!(net.stats.bytes_sent, want.len() as u64);
+                    Vec::new()
+                } else {
+                    c.recv(0, 5).unwrap()
+                }
+            });
+            assert_eq!(got[1], want, "z {z}");
+        }
     }
 }

@@ -32,11 +32,26 @@ struct Team<'s> {
     me: usize,
 }
 
-/// A piece of a tile: pixel range `lo..hi` and its image.
-pub(crate) struct Piece {
+/// A piece of a tile: pixel range `lo..hi` and its image (borrowed, e.g. from an input image
+/// read in place, until the first blend).
+pub(crate) struct Piece<'a> {
     pub(crate) lo: usize,
     pub(crate) hi: usize,
-    pub(crate) img: Sparse,
+    pub(crate) img: View<'a>,
+    /// Already sent to the display rank (blended straight into the message); `img` is empty.
+    pub(crate) sent: bool,
+}
+
+impl Piece<'_> {
+    /// The same piece owning its pixels.
+    pub(crate) fn owned(self) -> Piece<'static> {
+        Piece {
+            lo: self.lo,
+            hi: self.hi,
+            img: self.img.owned(),
+            sent: self.sent,
+        }
+    }
 }
 
 impl Group<'_> {
@@ -56,38 +71,44 @@ impl Group<'_> {
     }
 
     /// Run `schedule` from member `me` of `ranks` (global ranks; `srcs[i]` the contributors
-    /// member i starts with). Returns the piece this member ends with, if any.
-    pub(crate) fn run(
+    /// member i starts with). Returns the piece this member ends with, if any. With
+    /// `collect` (the display rank, when another, and the tag to send the final piece on), a
+    /// schedule whose last step is a radix-k (or binary-swap) round may send the final piece
+    /// itself as it blends it (the piece says so).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn run<'i>(
         &self,
         net: &mut Net<'_>,
         schedule: &Schedule,
-        ranks: &[usize],
-        srcs: &[Vec<usize>],
-        me: usize,
-        img: Sparse,
-    ) -> Result<Option<Piece>, CompositeError> {
+        team: (&[usize], &[Vec<usize>], usize),
+        img: View<'i>,
+        collect: Option<(usize, u32)>,
+    ) -> Result<Option<Piece<'i>>, CompositeError> {
         let whole = Piece {
             lo: 0,
             hi: self.n,
             img,
+            sent: false,
         };
+        let (ranks, srcs, me) = team;
         let team = Team { ranks, srcs, me };
         match schedule {
-            Schedule::Radix(f) => self.radix(net, team, whole, f).map(Some),
-            Schedule::Telescope => self.telescope(net, team, whole),
-            Schedule::Fold => self.fold(net, team, whole),
+            Schedule::Radix(f) => self.radix(net, team, whole, f, collect).map(Some),
+            Schedule::Telescope => self.telescope(net, team, whole, collect),
+            Schedule::Fold => self.fold(net, team, whole, collect),
             Schedule::Tree => self.tree(net, team, whole),
         }
     }
 
     /// Radix-k rounds `factors` over the team, starting from the whole tile.
-    fn radix(
+    fn radix<'i>(
         &self,
         net: &mut Net<'_>,
         team: Team<'_>,
-        start: Piece,
+        start: Piece<'i>,
         factors: &[usize],
-    ) -> Result<Piece, CompositeError> {
+        collect: Option<(usize, u32)>,
+    ) -> Result<Piece<'i>, CompositeError> {
         let Team { ranks, srcs, me } = team;
         let mut cur = start;
         let (mut q, mut k, mut stride) = (0usize, 1usize, 1usize);
@@ -102,7 +123,7 @@ impl Group<'_> {
             let mine = block(me);
             let len = ranges[d].1 - ranges[d].0;
             let img = {
-                let whole = cur.img.view();
+                let whole = cur.img.reborrow();
                 // The pieces borrow `cur`'s pixels: nothing is copied before encoding.
                 let mut pieces: Vec<Option<View<'_>>> =
                     whole.split(&cuts).into_iter().map(Some).collect();
@@ -128,14 +149,27 @@ impl Group<'_> {
                 for (img, &j) in got.into_iter().zip(&slot_of) {
                     slots[j] = Some(img);
                 }
+                let last = r + 1 == factors.len();
+                if let Some((dest, ctag)) = collect.filter(|_| last) {
+                    let layers: Vec<&View<'_>> = slots.iter().flatten().collect();
+                    if net.send_blended(dest, ctag, &layers, self.op)? {
+                        return Ok(Piece {
+                            lo: ranges[d].0,
+                            hi: ranges[d].1,
+                            img: Sparse::empty(0, false).into(),
+                            sent: true,
+                        });
+                    }
+                }
                 net.blend_all(slots, self.op)
-                    .map(View::into_owned)
-                    .unwrap_or_else(|| Sparse::empty(len, self.op == Op::Z))
+                    .map(View::owned)
+                    .unwrap_or_else(|| Sparse::empty(len, self.op == Op::Z).into())
             };
             cur = Piece {
                 lo: ranges[d].0,
                 hi: ranges[d].1,
                 img,
+                sent: false,
             };
             q = q * f + d;
             k *= f;
@@ -151,10 +185,10 @@ impl Group<'_> {
         to: usize,
         tag: u32,
         srcs: &[Vec<usize>],
-        img: &Sparse,
+        img: &View<'_>,
     ) -> Result<(), CompositeError> {
         if self.touches(srcs, 0, self.n) {
-            net.exchange(&[(to, tag, &img.view())], &[])?;
+            net.exchange(&[(to, tag, img)], &[])?;
         }
         Ok(())
     }
@@ -167,10 +201,10 @@ impl Group<'_> {
         from: usize,
         tag: u32,
         srcs: &[Vec<usize>],
-        cur: &mut Piece,
+        cur: &mut Piece<'_>,
     ) -> Result<(), CompositeError> {
         if self.touches(srcs, cur.lo, cur.hi) {
-            let front = std::mem::replace(&mut cur.img, Sparse::empty(0, false));
+            let front = std::mem::replace(&mut cur.img, Sparse::empty(0, false).into());
             cur.img = net.receive_behind(front, &[(from, tag, cur.hi - cur.lo)], self.op)?;
         }
         Ok(())
@@ -178,12 +212,13 @@ impl Group<'_> {
 
     /// Binary swap inside each power-of-two part, then each part's pieces telescoped into
     /// the part before it (parts are in view order, so the later part lies behind).
-    fn telescope(
+    fn telescope<'i>(
         &self,
         net: &mut Net<'_>,
         team: Team<'_>,
-        whole: Piece,
-    ) -> Result<Option<Piece>, CompositeError> {
+        whole: Piece<'i>,
+        collect: Option<(usize, u32)>,
+    ) -> Result<Option<Piece<'i>>, CompositeError> {
         let Team { ranks, srcs, me } = team;
         let sizes = telescope_parts(ranks.len());
         let offs: Vec<usize> = sizes
@@ -202,7 +237,9 @@ impl Group<'_> {
             srcs: &srcs[off..off + size],
             me: me - off,
         };
-        let mut cur = self.radix(net, part_team, whole, &fac(size))?;
+        // One part (a power of two): its binary swap's last round is the schedule's last.
+        let last = collect.filter(|_| sizes.len() == 1);
+        let mut cur = self.radix(net, part_team, whole, &fac(size), last)?;
         for i in (1..sizes.len()).rev() {
             if pi != i && pi != i - 1 {
                 continue;
@@ -221,7 +258,7 @@ impl Group<'_> {
                     .map(|t| part(self.n, qb * ratio + t, a_size))
                     .collect();
                 let cuts: Vec<usize> = ranges[1..].iter().map(|x| x.0 - cur.lo).collect();
-                let whole = cur.img.view();
+                let whole = cur.img.reborrow();
                 let pieces = whole.split(&cuts);
                 let sends: Vec<(usize, u32, &View<'_>)> = (0..ratio)
                     .filter(|&t| self.touches(tail, ranges[t].0, ranges[t].1))
@@ -244,12 +281,13 @@ impl Group<'_> {
     }
 
     /// Fold the first 2·extra members pairwise (odd into even), then binary swap.
-    fn fold(
+    fn fold<'i>(
         &self,
         net: &mut Net<'_>,
         team: Team<'_>,
-        mut whole: Piece,
-    ) -> Result<Option<Piece>, CompositeError> {
+        mut whole: Piece<'i>,
+        collect: Option<(usize, u32)>,
+    ) -> Result<Option<Piece<'i>>, CompositeError> {
         let Team { ranks, srcs, me } = team;
         let g = ranks.len();
         let p2 = 1usize << floor_log2(g);
@@ -279,17 +317,17 @@ impl Group<'_> {
             srcs: &ksrcs,
             me: kept.iter().position(|&i| i == me).unwrap_or(0),
         };
-        self.radix(net, kept_team, whole, &vec![2; floor_log2(p2)])
+        self.radix(net, kept_team, whole, &vec![2; floor_log2(p2)], collect)
             .map(Some)
     }
 
     /// Binary tree of whole images: in round r, member i (i mod 2^(r+1) = 2^r) sends to i − 2^r.
-    fn tree(
+    fn tree<'i>(
         &self,
         net: &mut Net<'_>,
         team: Team<'_>,
-        mut whole: Piece,
-    ) -> Result<Option<Piece>, CompositeError> {
+        mut whole: Piece<'i>,
+    ) -> Result<Option<Piece<'i>>, CompositeError> {
         let Team { ranks, srcs, me } = team;
         let g = ranks.len();
         let (mut s, mut r) = (1usize, 0u32);

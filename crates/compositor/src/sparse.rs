@@ -139,6 +139,70 @@ impl<'a> View<'a> {
         self.depth.is_some()
     }
 
+    /// Whether every pixel is active, in one run (and, for `z`, with depths).
+    pub(crate) fn is_full(&self, z: bool) -> bool {
+        self.len > 0 && self.runs.as_ref() == [[0, self.len as u32]] && (!z || self.has_depth())
+    }
+
+    /// Pixels `at..at + c.len()` of the blend of `layers` (front to back, each
+    /// [`View::is_full`], of one length) into `c` (and `d`, in z mode): exactly what
+    /// [`View::blend`] gives pixel by pixel, without building the images in between.
+    pub(crate) fn blend_full_into(
+        layers: &[&View<'_>],
+        at: usize,
+        op: Op,
+        c: &mut [[f32; 4]],
+        d: &mut [f32],
+    ) {
+        let m = c.len();
+        let Some((first, rest)) = layers.split_first() else {
+            return;
+        };
+        c.copy_from_slice(&first.color[at..at + m]);
+        if op == Op::Z {
+            d.copy_from_slice(first.depth_slice(at, m).unwrap_or_default());
+        }
+        let mut tmp = [[0.0f32; 4]; OVER_CHUNK];
+        for back in rest {
+            let bc = &back.color[at..at + m];
+            match op {
+                Op::Over => {
+                    for (part, (b, t)) in c
+                        .chunks_mut(OVER_CHUNK)
+                        .zip(bc.chunks(OVER_CHUNK).zip(tmp.chunks_mut(OVER_CHUNK)))
+                    {
+                        let t = &mut t[..part.len()];
+                        over_chunk(part, b, t);
+                        part.copy_from_slice(t);
+                    }
+                }
+                Op::Z => {
+                    let bd = back.depth_slice(at, m).unwrap_or_default();
+                    for k in 0..m.min(bd.len()) {
+                        if !z_front_wins(d[k], c[k], bd[k], bc[k]) {
+                            (c[k], d[k]) = (bc[k], bd[k]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// This image, borrowed again (nothing copied).
+    pub(crate) fn reborrow(&self) -> View<'_> {
+        View {
+            len: self.len,
+            runs: Cow::Borrowed(&self.runs),
+            color: Cow::Borrowed(&self.color),
+            depth: self.depth.as_deref().map(Cow::Borrowed),
+        }
+    }
+
+    /// The same image owning its pixels (copying only what is borrowed).
+    pub(crate) fn owned(self) -> View<'static> {
+        self.into_owned().into()
+    }
+
     fn depth_slice(&self, at: usize, n: usize) -> Option<&[f32]> {
         self.depth.as_ref().map(|d| &d[at..at + n])
     }

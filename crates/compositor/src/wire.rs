@@ -29,77 +29,180 @@ pub fn encode_sparse(s: &Sparse, format: ColorFormat, lz4: bool) -> Vec<u8> {
     encode_view(&s.view(), format, lz4)
 }
 
-/// [`encode_sparse`] for a possibly borrowed image: the header, then the body written straight
-/// into the message (one pass over the pixels; a second only when lz4 is on).
-pub(crate) fn encode_view(s: &View<'_>, format: ColorFormat, lz4: bool) -> Vec<u8> {
+/// The shape of `s`'s message without lz4: `(total length, dense body, every pixel active)`.
+fn shape(s: &View<'_>, format: ColorFormat) -> (usize, bool, bool) {
     let pb = format.bytes_per_pixel() + if s.has_depth() { 4 } else { 0 };
     let sparse_bytes = 8 * s.runs.len() + pb * s.active();
     // Every pixel active: the dense body is the pixels as they are (no runs to write or read).
     let full = s.active() == s.len;
     let dense = full || sparse_bytes > pb * s.len;
-    let mut flags = if s.has_depth() { DEPTH } else { 0 };
     let body_len = if dense { pb * s.len } else { sparse_bytes };
-    let mut out = crate::pool::take_bytes(WIRE_HEADER_BYTES + body_len);
-    out.extend_from_slice(&[MAGIC, 0, format.code(), 0]);
-    // Lengths fit in u32: layouts refuse tiles of 2^32 pixels or more.
-    for v in [s.len, s.runs.len(), s.active()] {
-        out.extend_from_slice(&(v as u32).to_le_bytes());
-    }
+    (WIRE_HEADER_BYTES + body_len, dense, full)
+}
+
+/// The length of [`encode_into`]'s message for `s`.
+pub(crate) fn encoded_len(s: &View<'_>, format: ColorFormat) -> usize {
+    shape(s, format).0
+}
+
+/// Write `s`'s message without lz4 into `out`, which must be exactly [`encoded_len`] bytes:
+/// the header, then the body, each byte written once (so a message can be written straight
+/// into the buffer it is sent from).
+pub(crate) fn encode_into(s: &View<'_>, format: ColorFormat, out: &mut [u8]) {
+    let (len, dense, full) = shape(s, format);
+    debug_assert_eq!(out.len(), len);
+    let mut flags = if s.has_depth() { DEPTH } else { 0 };
     if dense {
         flags |= DENSE | if full { FULL } else { 0 };
-        write_dense(s, format, &mut out);
+    }
+    let mut o = Out { b: out, at: 0 };
+    put_header(&mut o, flags, format, [s.len, s.runs.len(), s.active()]);
+    if dense {
+        write_dense(s, format, &mut o);
     } else {
-        put_u32s(bytemuck::cast_slice(&s.runs), &mut out);
-        format.put_all(&s.color, &mut out);
+        put_u32s(bytemuck::cast_slice(&s.runs), &mut o);
+        let c = o.take(s.active() * format.bytes_per_pixel());
+        format.write_slice(&s.color, c);
         if let Some(d) = &s.depth {
-            put_u32s(bytemuck::cast_slice(d), &mut out);
+            put_u32s(bytemuck::cast_slice(d), &mut o);
         }
     }
+}
+
+/// The header: magic, `flags`, format, then the pixel, run and active counts.
+fn put_header(o: &mut Out<'_>, flags: u8, format: ColorFormat, counts: [usize; 3]) {
+    o.take(4).copy_from_slice(&[MAGIC, flags, format.code(), 0]);
+    // Lengths fit in u32: layouts refuse tiles of 2^32 pixels or more.
+    for v in counts {
+        o.take(4).copy_from_slice(&(v as u32).to_le_bytes());
+    }
+}
+
+/// The length of the message of an image of `n` pixels, every one active (with depth iff
+/// `z`): what [`encode_full_into`] writes.
+pub(crate) fn full_len(n: usize, format: ColorFormat, z: bool) -> usize {
+    WIRE_HEADER_BYTES + n * (format.bytes_per_pixel() + if z { 4 } else { 0 })
+}
+
+/// Pixels per step of [`encode_full_into`].
+pub(crate) const FULL_CHUNK: usize = 64;
+
+/// Write the message of an image of `n` pixels (`n > 0`), every one active, into `out`
+/// ([`full_len`] bytes): the same bytes [`encode_into`] writes for that image. `pixels(at,
+/// colours, depths)` produces the pixels from `at` on, up to [`FULL_CHUNK`] at a time
+/// (depths only with `z`), so that they are computed straight into the message.
+pub(crate) fn encode_full_into(
+    n: usize,
+    format: ColorFormat,
+    z: bool,
+    out: &mut [u8],
+    mut pixels: impl FnMut(usize, &mut [[f32; 4]], &mut [f32]),
+) {
+    debug_assert_eq!(out.len(), full_len(n, format, z));
+    let flags = DENSE | FULL | if z { DEPTH } else { 0 };
+    let (head, body) = out.split_at_mut(WIRE_HEADER_BYTES);
+    put_header(
+        &mut Out { b: head, at: 0 },
+        flags,
+        format,
+        [n, usize::from(n > 0), n],
+    );
+    let bpp = format.bytes_per_pixel();
+    let (colors, depths) = body.split_at_mut(n * bpp);
+    let mut c = [[0.0f32; 4]; FULL_CHUNK];
+    let mut d = [0.0f32; FULL_CHUNK];
+    let mut at = 0;
+    while at < n {
+        let m = (n - at).min(FULL_CHUNK);
+        pixels(at, &mut c[..m], &mut d[..m]);
+        format.write_slice(&c[..m], &mut colors[at * bpp..(at + m) * bpp]);
+        if z {
+            let mut o = Out {
+                b: &mut depths[4 * at..4 * (at + m)],
+                at: 0,
+            };
+            put_u32s(bytemuck::cast_slice(&d[..m]), &mut o);
+        }
+        at += m;
+    }
+}
+
+/// [`encode_sparse`] for a possibly borrowed image (lz4, when on, compresses the body
+/// [`encode_into`] wrote).
+pub(crate) fn encode_view(s: &View<'_>, format: ColorFormat, lz4: bool) -> Vec<u8> {
+    let len = encoded_len(s, format);
+    let mut out = crate::pool::take_bytes(len);
+    out.resize(len, 0);
+    encode_into(s, format, &mut out);
+    let body_len = len - WIRE_HEADER_BYTES;
     if lz4 && body_len > 64 {
         let c = lz4_flex::block::compress(&out[WIRE_HEADER_BYTES..]);
         if c.len() < body_len {
-            flags |= LZ4;
+            out[1] |= LZ4;
             out.truncate(WIRE_HEADER_BYTES);
             out.extend_from_slice(&c);
         }
     }
-    out[1] = flags;
     out
 }
 
-/// Append 32-bit words (run counts, or depths as their bits) little-endian.
-fn put_u32s(v: &[u32], out: &mut Vec<u8>) {
-    if NATIVE {
-        out.extend_from_slice(bytemuck::cast_slice(v));
-    } else {
-        v.iter()
-            .for_each(|x| out.extend_from_slice(&x.to_le_bytes()));
+/// A message being written front to back.
+struct Out<'a> {
+    b: &'a mut [u8],
+    at: usize,
+}
+
+impl Out<'_> {
+    /// The next `n` bytes.
+    fn take(&mut self, n: usize) -> &mut [u8] {
+        let s = &mut self.b[self.at..self.at + n];
+        self.at += n;
+        s
     }
+}
+
+/// Write 32-bit words (run counts, or depths as their bits) little-endian.
+fn put_u32s(v: &[u32], out: &mut Out<'_>) {
+    let dst = out.take(4 * v.len());
+    if NATIVE {
+        dst.copy_from_slice(bytemuck::cast_slice(v));
+    } else {
+        for (x, d) in v.iter().zip(dst.chunks_exact_mut(4)) {
+            d.copy_from_slice(&x.to_le_bytes());
+        }
+    }
+}
+
+/// `n` far-plane depths.
+fn put_far(n: usize, out: &mut Out<'_>) {
+    let far = FAR_DEPTH.to_bits().to_le_bytes();
+    out.take(4 * n)
+        .chunks_exact_mut(4)
+        .for_each(|d| d.copy_from_slice(&far));
 }
 
 /// Every pixel, left to right: transparent black (depth at the far plane) where inactive;
 /// each byte written once.
-fn write_dense(s: &View<'_>, format: ColorFormat, out: &mut Vec<u8>) {
+fn write_dense(s: &View<'_>, format: ColorFormat, out: &mut Out<'_>) {
     let bpp = format.bytes_per_pixel();
     let mut at = 0usize;
     s.for_each_run(|off, c, _| {
-        out.resize(out.len() + (off - at) * bpp, 0);
-        format.put_all(c, out);
+        out.take((off - at) * bpp).fill(0);
+        format.write_slice(c, out.take(c.len() * bpp));
         at = off + c.len();
     });
-    out.resize(out.len() + (s.len - at) * bpp, 0);
+    out.take((s.len - at) * bpp).fill(0);
     if let Some(d) = &s.depth {
         debug_assert_eq!(d.len(), s.active());
-        let far = FAR_DEPTH.to_bits().to_le_bytes();
         let mut at = 0usize;
         s.for_each_run(|off, _, dv| {
-            (at..off).for_each(|_| out.extend_from_slice(&far));
+            put_far(off - at, out);
             if let Some(dv) = dv {
                 put_u32s(bytemuck::cast_slice(dv), out);
             }
             at = off + dv.map_or(0, <[f32]>::len);
         });
-        (at..s.len).for_each(|_| out.extend_from_slice(&far));
+        put_far(s.len - at, out);
     }
 }
 
@@ -406,6 +509,30 @@ mod tests {
         assert!(decode_sparse(&bad, 50, true)
             .unwrap_err()
             .contains("byte 12"));
+    }
+
+    #[test]
+    fn full_messages_match_encoded_full_images() {
+        for z in [false, true] {
+            for f in ColorFormat::ALL {
+                for n in [1usize, 63, 64, 65, 200] {
+                    let mut b = Builder::new(z);
+                    for k in 0..n {
+                        b.push_one([k as f32 / 256.0, 0.5, 0.25, 0.75], k as f32 / 512.0);
+                    }
+                    let s = b.finish();
+                    let want = encode_sparse(&s, f, false);
+                    let mut got = vec![0xaau8; full_len(n, f, z)];
+                    encode_full_into(n, f, z, &mut got, |at, c, d| {
+                        for (k, (c, d)) in c.iter_mut().zip(d.iter_mut()).enumerate() {
+                            *c = s.color[at + k];
+                            *d = s.depth.as_ref().map_or(0.0, |v| v[at + k]);
+                        }
+                    });
+                    assert_eq!(got, want, "{f:?} z {z} n {n}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -6,7 +6,7 @@
 use std::borrow::Cow;
 
 use super::shm::{Arena, MIN_SHM_BYTES};
-use crate::{CommError, Received, Result};
+use crate::{CommError, Received, Result, Writer};
 
 /// The trailer of a message sent inline through MPI.
 pub(super) const INLINE: u8 = 0;
@@ -34,6 +34,24 @@ pub(super) fn outgoing<'d>(arena: &Arena, data: Cow<'d, [u8]>) -> Cow<'d, [u8]> 
     };
     m.push(INLINE);
     Cow::Owned(m)
+}
+
+/// The MPI message that carries a message of `len` bytes, filled by `write`, to a host peer:
+/// written straight into a block of the segment (a descriptor goes through MPI) when it is
+/// large and a block is free, else into the inline message itself.
+pub(super) fn outgoing_written(arena: &Arena, len: usize, write: Writer<'_>) -> Vec<u8> {
+    if len >= MIN_SHM_BYTES {
+        if let Some(desc) = arena.put_with(len, &mut *write) {
+            let mut m = Vec::with_capacity(desc.len() + 1);
+            m.extend_from_slice(&desc);
+            m.push(SHARED);
+            return m;
+        }
+    }
+    let mut m = vec![0u8; len + 1];
+    write(&mut m[..len]);
+    m[len] = INLINE;
+    m
 }
 
 /// The message in `raw`, received from host peer `from` (world rank `world`).
@@ -82,6 +100,32 @@ mod tests {
             let got = incoming(&arena, 3, 1, wire).expect("shared message");
             assert!(got.is_lent());
             assert_eq!(&got[..], &data[..]);
+        }
+    }
+
+    #[test]
+    fn written_messages_land_in_the_segment_or_inline() {
+        let arena = Arena::loopback(1 << 17);
+        let fill = |b: &mut [u8]| {
+            b.iter_mut()
+                .enumerate()
+                .for_each(|(i, x)| *x = (i * 13 % 256) as u8)
+        };
+        let mut held = Vec::new();
+        for (len, trailer) in [(10, INLINE), (MIN_SHM_BYTES, SHARED), (100_000, INLINE)] {
+            // The 100 000-byte message no longer fits beside the held 32 KiB one.
+            let wire = outgoing_written(&arena, len, &mut |b| fill(b));
+            assert_eq!(wire.last(), Some(&trailer), "{len}");
+            let want = if trailer == SHARED {
+                DESC_BYTES + 1
+            } else {
+                len + 1
+            };
+            assert_eq!(wire.len(), want);
+            let got = incoming(&arena, 2, 1, wire).expect("a message");
+            assert_eq!(got.is_lent(), trailer == SHARED);
+            assert_eq!(&got[..], &bytes(len)[..]);
+            held.push(got);
         }
     }
 

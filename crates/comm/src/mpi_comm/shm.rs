@@ -318,25 +318,33 @@ impl Arena {
     /// Copy `data` into a block of this rank's segment: the descriptor to send, or `None` when
     /// no block is free.
     pub(super) fn put(&self, data: &[u8]) -> Option<[u8; DESC_BYTES]> {
+        self.put_with(data.len(), &mut |block| block.copy_from_slice(data))
+    }
+
+    /// Let `write` fill a block of `len` bytes of this rank's segment (the message is written
+    /// once, where its receiver reads it): the descriptor to send, or `None` (and `write` not
+    /// called) when no block is free.
+    pub(super) fn put_with(
+        &self,
+        len: usize,
+        write: &mut dyn FnMut(&mut [u8]),
+    ) -> Option<[u8; DESC_BYTES]> {
         let (off, seq) = self
             .outbox
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .alloc(&self.own, data.len())?;
-        // SAFETY: the block `off` is this rank's until its receiver releases it, and it holds
-        // `data.len()` bytes after its header (`alloc` checked).
-        unsafe {
-            std::ptr::copy_nonoverlapping(
-                data.as_ptr(),
-                self.own.ptr.add(off + BLOCK_HEADER),
-                data.len(),
-            );
-        }
+            .alloc(&self.own, len)?;
+        // SAFETY: the block `off` is this rank's until its receiver releases it (nobody else
+        // reads or writes it before the descriptor is sent), and it holds `len` bytes after
+        // its header (`alloc` checked).
+        let block =
+            unsafe { std::slice::from_raw_parts_mut(self.own.ptr.add(off + BLOCK_HEADER), len) };
+        write(block);
         fence(Ordering::Release);
         let mut desc = [0u8; DESC_BYTES];
         desc[0..8].copy_from_slice(&(off as u64).to_le_bytes());
         desc[8..16].copy_from_slice(&seq.to_le_bytes());
-        desc[16..24].copy_from_slice(&(data.len() as u64).to_le_bytes());
+        desc[16..24].copy_from_slice(&(len as u64).to_le_bytes());
         Some(desc)
     }
 
