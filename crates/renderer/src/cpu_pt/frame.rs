@@ -219,14 +219,15 @@ impl FrameGeom {
     }
 }
 
+/// Frames and random numbers for the unit tests of the backend's files.
 #[cfg(test)]
-mod tests {
+pub(crate) mod testing {
     use super::*;
     use geom::camera::Camera;
     use geom::Rect;
 
     /// The wall projection of a camera at the origin looking down −z.
-    fn geom_of(angle: f64, wall: (u32, u32), near: f64, far: f64) -> FrameGeom {
+    pub fn geom_of(angle: f64, wall: (u32, u32), near: f64, far: f64) -> FrameGeom {
         let cam = Camera {
             position: DVec3::ZERO,
             focal_point: DVec3::new(0.0, 0.0, -1.0),
@@ -237,6 +238,24 @@ mod tests {
         let proj = cam.tile_projection(wall.0, wall.1, r, near, far);
         FrameGeom::new(cam.view_matrix(), proj, false, wall, 1.0, near, far).unwrap()
     }
+
+    /// Numbers in −½..½, the same sequence for the same seed (a linear congruential
+    /// generator).
+    pub fn uniform(seed: u64) -> impl FnMut() -> f32 {
+        let mut state = seed;
+        move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::testing::geom_of;
+    use super::*;
 
     #[test]
     fn rays_project_back_onto_their_grid_points() {

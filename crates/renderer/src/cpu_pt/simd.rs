@@ -618,6 +618,7 @@ pub(crate) mod avx2 {
 
 #[cfg(test)]
 mod tests {
+    use super::super::frame::testing;
     use super::super::table::tests::peaked_tf as sharp_tf;
     use super::super::table::{PreTable, TABLE_SIZE};
     use super::super::{CpuPtBackend, PixelBody, RasterMode};
@@ -688,28 +689,15 @@ mod tests {
     /// seen in perspective.
     #[test]
     fn simd_row_spans_match_scalar() {
-        use super::super::frame::FrameGeom;
         use super::super::raster::row_span;
         use super::super::tet::{TetRaster, Vert};
-        use geom::{DVec3, Vec3};
+        use geom::Vec3;
         if !available() {
             eprintln!("no AVX2: nothing to compare");
             return;
         }
-        let cam = Camera {
-            position: DVec3::ZERO,
-            focal_point: DVec3::new(0.0, 0.0, -1.0),
-            ..Camera::default()
-        };
-        let proj = cam.tile_projection(64, 64, geom::Rect::new(0, 0, 64, 64), 0.1, 100.0);
-        let fg = FrameGeom::new(cam.view_matrix(), proj, false, (64, 64), 1.0, 0.1, 100.0).unwrap();
-        let mut state = 11u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 40) as f32 / (1u64 << 24) as f32 - 0.5
-        };
+        let fg = testing::geom_of(30.0, (64, 64), 0.1, 100.0);
+        let mut next = testing::uniform(11);
         let (mut rows, mut spans) = (0, 0);
         for i in 0..400 {
             let size = [0.02f32, 0.1, 0.6][i % 3];

@@ -320,10 +320,9 @@ impl TetRaster {
 
 #[cfg(test)]
 mod tests {
+    use super::super::frame::testing;
     use super::super::raster::row_span;
     use super::*;
-    use geom::camera::Camera;
-    use geom::DVec3;
 
     /// Entry and exit view depths of the ray w·d through the tet `p`, by clipping the ray
     /// against each face's half-space (normals from the face's own vertices, oriented away
@@ -357,20 +356,8 @@ mod tests {
     /// the ray against the four half-spaces gives, and every hit sample lies in its row's span.
     #[test]
     fn faces_give_the_clipped_ray_segment() {
-        let cam = Camera {
-            position: DVec3::ZERO,
-            focal_point: DVec3::new(0.0, 0.0, -1.0),
-            ..Camera::default()
-        };
-        let proj = cam.tile_projection(64, 64, geom::Rect::new(0, 0, 64, 64), 0.1, 100.0);
-        let fg = FrameGeom::new(cam.view_matrix(), proj, false, (64, 64), 1.0, 0.1, 100.0).unwrap();
-        let mut state = 5u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 40) as f32 / (1u64 << 24) as f32 - 0.5
-        };
+        let fg = testing::geom_of(30.0, (64, 64), 0.1, 100.0);
+        let mut next = testing::uniform(5);
         let (mut hits, mut misses) = (0, 0);
         for _ in 0..300 {
             let c = Vec3::new(next() * 0.6, next() * 0.6, -2.0 + next());
