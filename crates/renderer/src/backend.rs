@@ -171,6 +171,18 @@ pub struct FrameView {
 }
 
 impl FrameView {
+    /// An error naming the first tile with a negative size or more than 2^28 pixels.
+    pub fn check_tiles(&self) -> Result<(), RenderError> {
+        match self
+            .tiles
+            .iter()
+            .find(|t| t.w < 0 || t.h < 0 || t.w * t.h > 1 << 28)
+        {
+            Some(t) => Err(RenderError::Invalid(format!("tile {t:?} has a bad size"))),
+            None => Ok(()),
+        }
+    }
+
     /// A view of one wall with the clipping range left to the backend.
     pub fn new(camera: Camera, wall_width: u32, wall_height: u32, tiles: Vec<Rect>) -> Self {
         FrameView {

@@ -8,6 +8,7 @@
 
 pub mod backend;
 pub mod cpu_pt;
+pub mod cpu_ray;
 pub mod imagecmp;
 pub mod isosurface;
 pub mod presets;

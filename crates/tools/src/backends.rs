@@ -4,17 +4,26 @@ use anyhow::{bail, Result};
 use renderer::Backend;
 
 /// Every backend: (name, what it is).
-pub const BACKENDS: [(&str, &str); 3] = [
+pub const BACKENDS: [(&str, &str); 4] = [
     ("vulkan", "projected tetrahedra on the Vulkan graphics pipeline (any Vulkan GPU; lavapipe on CPU nodes)"),
     ("cpu-pt", "native projected tetrahedra on the CPU cores (rayon), exact per-pixel ray segments"),
+    ("cpu-ray", "native rays walked tet to tet through shared faces on the CPU cores (rayon)"),
     ("reference", "CPU ray integrator, the ground truth of the image tests (slow)"),
 ];
 
-/// What `auto` picks on this machine: Vulkan on a hardware GPU, else the native CPU backend,
-/// which outruns a software Vulkan device on the same cores.
-pub fn auto_choice() -> &'static str {
+/// Tets per sample from which `auto` prefers `cpu-ray` to `cpu-pt` on a CPU node: projected
+/// tetrahedra pay a setup per tet and band, the ray walk only per fragment (measured in the
+/// bench: see BENCHMARKS.md, "Rendering rate").
+pub const RAY_TETS_PER_SAMPLE: f64 = 0.4;
+
+/// What `auto` picks on this machine for a piece of `tets` tets drawn on `samples` samples:
+/// Vulkan on a hardware GPU, else a native CPU backend (which outruns a software Vulkan device
+/// on the same cores): `cpu-ray` for many tets per sample, `cpu-pt` otherwise.
+pub fn auto_choice(tets: usize, samples: usize) -> &'static str {
     if renderer::vulkan::hardware_gpu_present() {
         "vulkan"
+    } else if tets as f64 >= RAY_TETS_PER_SAMPLE * samples.max(1) as f64 {
+        "cpu-ray"
     } else {
         "cpu-pt"
     }
@@ -26,20 +35,59 @@ pub fn help() -> String {
     for (name, what) in BACKENDS {
         s.push_str(&format!("  {name:<10} {what}\n"));
     }
-    s.push_str(&format!(
-        "  auto       picks {} on this machine\n",
-        auto_choice()
-    ));
+    let rule = if renderer::vulkan::hardware_gpu_present() {
+        "vulkan on this machine (a hardware GPU)".to_string()
+    } else {
+        format!(
+            "cpu-ray on this machine for a rank's piece of at least {RAY_TETS_PER_SAMPLE} tets \
+             per sample of the wall, else cpu-pt"
+        )
+    };
+    s.push_str(&format!("  auto       picks {rule}\n"));
     s
 }
 
-/// Build the backend named `name` ("auto" resolved here).
-pub fn create(name: &str) -> Result<Box<dyn Backend>> {
-    let name = if name == "auto" { auto_choice() } else { name };
+/// Build the backend named `name` ("auto" resolved here for a piece of `tets` tets drawn on
+/// `samples` samples).
+pub fn create(name: &str, tets: usize, samples: usize) -> Result<Box<dyn Backend>> {
+    let name = if name == "auto" {
+        auto_choice(tets, samples)
+    } else {
+        name
+    };
     Ok(match name {
         "vulkan" => Box::new(renderer::vulkan::VulkanBackend::new()?),
         "cpu-pt" => Box::new(renderer::cpu_pt::CpuPtBackend::new()),
+        "cpu-ray" => Box::new(renderer::cpu_ray::CpuRayBackend::new()),
         "reference" => Box::new(renderer::reference::ReferenceBackend::new()),
         other => bail!("unknown backend {other:?} (`--backend help` lists them)"),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_picks_the_ray_walk_for_many_tets_per_sample() {
+        let samples = 640_000;
+        let at = (RAY_TETS_PER_SAMPLE * samples as f64).ceil() as usize;
+        let (many, few) = if renderer::vulkan::hardware_gpu_present() {
+            ("vulkan", "vulkan")
+        } else {
+            ("cpu-ray", "cpu-pt")
+        };
+        assert_eq!(auto_choice(at, samples), many);
+        assert_eq!(auto_choice(at - 1, samples), few);
+        assert_eq!(auto_choice(0, 0), few);
+    }
+
+    #[test]
+    fn every_listed_cpu_backend_is_built_under_its_name() {
+        for (name, _) in BACKENDS.iter().filter(|(n, _)| *n != "vulkan") {
+            assert_eq!(create(name, 1, 1).unwrap().name(), *name);
+        }
+        assert!(create("cpu-rt", 1, 1).is_err());
+        assert!(help().contains("cpu-ray"));
+    }
 }

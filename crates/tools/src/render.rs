@@ -393,13 +393,15 @@ impl<'c> Session<'c> {
             volume: a.volume == OnOff::On,
             generation: 1,
         };
-        let backend = crate::backends::create(&a.backend).and_then(|b| {
-            scene.validate()?;
-            if !(unit_distance > 0.0 && unit_distance.is_finite()) {
-                bail!("--unit-distance must be positive, got {unit_distance}");
-            }
-            Ok(b)
-        });
+        let samples = (wall.viewport.w.max(0) as usize) * (wall.viewport.h.max(0) as usize);
+        let backend = crate::backends::create(&a.backend, scene.piece.tets.len(), samples)
+            .and_then(|b| {
+                scene.validate()?;
+                if !(unit_distance > 0.0 && unit_distance.is_finite()) {
+                    bail!("--unit-distance must be positive, got {unit_distance}");
+                }
+                Ok(b)
+            });
         let backend = phase(comm, backend)?;
         let base_camera = phase(
             comm,
@@ -559,7 +561,11 @@ impl<'c> Session<'c> {
         let coarse = crate::lod::coarse_piece(piece, kd_box, target_tets);
         self.coarse = (coarse.tets.len() < piece.tets.len()).then_some(coarse);
         let made = match (&self.coarse, &self.coarse_backend) {
-            (Some(_), None) => crate::backends::create(&self.backend_name).map(Some),
+            (Some(c), None) => {
+                let v = self.wall.viewport;
+                let samples = (v.w.max(0) as usize) * (v.h.max(0) as usize);
+                crate::backends::create(&self.backend_name, c.tets.len(), samples).map(Some)
+            }
             _ => Ok(None),
         };
         if let Some(b) = phase(self.comm, made)? {

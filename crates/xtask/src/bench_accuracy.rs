@@ -1,9 +1,10 @@
-//! The accuracy section (issue 5's accuracy goal): `tessera render` with the default backend
-//! (cpu-pt) on 1 and 3 ranks, and the CPU reference on 3 ranks, each against the CPU reference
-//! on 1 rank, at 800×800, on blunt fin, heated disk and synthetic:30 with a smooth, a
-//! sharp-peaked and a near-opaque transfer function and the smooth one with an opaque
-//! isosurface inside: PSNR (goal ≥ 40 dB) and max channel error (goal ≤ 8/255) on the RGBA8
-//! result; plus, beyond the goal, the near-opaque function at a tenth of the unit distance.
+//! The accuracy section (issue 5's accuracy goal): `tessera render` with each native CPU
+//! backend (cpu-pt, cpu-ray: `auto` picks one of them) on 1 and 3 ranks, and the CPU reference
+//! on 3 ranks, each against the CPU reference on 1 rank, at 800×800, on blunt fin, heated disk
+//! and synthetic:30 with a smooth, a sharp-peaked and a near-opaque transfer function and the
+//! smooth one with an opaque isosurface inside: PSNR (goal ≥ 40 dB) and max channel error
+//! (goal ≤ 8/255) on the RGBA8 result; plus, beyond the goal, the near-opaque function at a
+//! tenth of the unit distance.
 //!
 //! The PNGs `tessera` writes are opaque (composited over the background), so a render is made
 //! over black and over white and the premultiplied RGBA8 result is rebuilt from the pair
@@ -347,12 +348,14 @@ struct Plan {
     unit_scale: Option<f64>,
 }
 
-/// The goal's matrix: cpu-pt on 1 and 3 ranks (full RGBA8), and the reference on 3 ranks,
-/// which isolates clipping at the partition boxes and compositing (RGB over black only, to
-/// spare one slow render).
-const GOAL_RUNS: [(&str, usize, bool); 3] = [
+/// The goal's matrix: both native CPU backends on 1 and 3 ranks (full RGBA8), and the
+/// reference on 3 ranks, which isolates clipping at the partition boxes and compositing (RGB
+/// over black only, to spare one slow render).
+const GOAL_RUNS: [(&str, usize, bool); 5] = [
     ("cpu-pt", 1, true),
     ("cpu-pt", 3, true),
+    ("cpu-ray", 1, true),
+    ("cpu-ray", 3, true),
     ("reference", 3, false),
 ];
 
@@ -367,7 +370,7 @@ fn plans(quick: bool) -> Vec<Plan> {
             labels: &["synthetic:10"],
             looks: &LOOKS[..1],
             size: "128x128",
-            runs: &[("cpu-pt", 1, true)],
+            runs: &[("cpu-pt", 1, true), ("cpu-ray", 1, true)],
             unit_scale: None,
         }];
     }
@@ -383,14 +386,14 @@ fn plans(quick: bool) -> Vec<Plan> {
             labels: &["synthetic:30"],
             looks: &DENSE,
             size: "400x400",
-            runs: &[("cpu-pt", 1, true)],
+            runs: &[("cpu-pt", 1, true), ("cpu-ray", 1, true)],
             unit_scale: Some(0.1),
         },
     ]
 }
 
 /// The accuracy cases: the goal's matrix at 800×800 and the dense variant, or (`--quick`)
-/// synthetic:10 smooth at 128×128, cpu-pt on one rank only.
+/// synthetic:10 smooth at 128×128, cpu-pt and cpu-ray on one rank only.
 pub fn accuracy(root: &Path, quick: bool, out: &mut Vec<Case>) {
     let dir = root.join("bench/tmp/accuracy");
     let tfs = match write_tfs(&dir) {

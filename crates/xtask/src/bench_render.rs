@@ -313,6 +313,32 @@ fn render_once(
     Ok(s)
 }
 
+/// The native CPU backends `auto` chooses between on a node without a GPU.
+const CPU_BACKENDS: [&str; 2] = ["cpu-pt", "cpu-ray"];
+
+/// Frame time and tets/s of a launch with an explicitly chosen backend, named `stem …`.
+fn backend_cases(stem: &str, s: &Stats) -> Vec<Case> {
+    let frame_s: Vec<f64> = s.frames.iter().map(|f| f.frame_s).collect();
+    let tets = s.tets_in as f64;
+    let tag = |c: Case| {
+        c.param("backend", s.backend.clone())
+            .param("tets_in", s.tets_in)
+            .kind("render_breakdown")
+    };
+    vec![
+        tag(Case::from_runs(
+            format!("{stem} frame"),
+            "s",
+            frame_s.clone(),
+        )),
+        tag(Case::from_runs(
+            format!("{stem} tets/s"),
+            "tets/s",
+            frame_s.iter().map(|t| tets / t).collect(),
+        )),
+    ]
+}
+
 /// The cases of one render launch.
 fn render_cases(label: &str, what: &str, p: usize, s: &Stats) -> Vec<Case> {
     let name = |q: &str| format!("render {label} {what} P={p} {q}");
@@ -474,11 +500,31 @@ pub fn render(root: &Path, quick: bool, out: &mut Vec<Case>) {
         let d = data_set(root, label);
         for &p in ranks {
             let name = format!("render {label} {size} P={p}");
+            let mut picked = None;
             attempt(out, "render", &name, || {
                 let view = vec!["--size".into(), size.to_string()];
                 let s = render_once(root, p, &d, &view, frames, &render_tag(&d, p))?;
+                picked = Some(s.backend.clone());
                 Ok(render_cases(label, size, p, &s))
             });
+            // The native CPU backend `auto` did not pick, beside it on the synthetic meshes.
+            let other = picked
+                .as_deref()
+                .and_then(|b| CPU_BACKENDS.iter().find(|c| **c != b));
+            if let (true, Some(&other)) = (label.starts_with("synthetic:"), other) {
+                let name = format!("render {label} {size} P={p} {other}");
+                attempt(out, "render_breakdown", &name, || {
+                    let view = vec![
+                        "--size".into(),
+                        size.to_string(),
+                        "--backend".into(),
+                        other.to_string(),
+                    ];
+                    let tag = format!("{}-{other}", render_tag(&d, p));
+                    let s = render_once(root, p, &d, &view, frames, &tag)?;
+                    Ok(backend_cases(&name, &s))
+                });
+            }
         }
     }
     let label = labels[0];

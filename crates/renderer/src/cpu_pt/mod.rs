@@ -69,13 +69,12 @@ mod upscale;
 
 use crate::backend::{Backend, FrameView, RenderError, RenderTimings, TileImage};
 use crate::scene::Scene;
-use crate::transfer::TransferFunction;
 use frame::FrameGeom;
 use geom::Rect;
 pub use pipeline::FrameStats;
 use pipeline::{FrameInput, GridImage, GridRect, Pool, Volume};
 pub use raster::{PixelBody, RasterMode};
-use table::{PreTable, TABLE_SIZE};
+use table::TableCache;
 
 /// The lowest resolution scale automatic level of detail picks.
 pub const MIN_AUTO_SCALE: f32 = 0.25;
@@ -88,10 +87,8 @@ const BAND_ROWS: usize = 32;
 pub struct CpuPtBackend {
     scale: f32,
     band_rows: usize,
-    /// Tables for (transfer function, unit distance bits): compared by value, so a caller that
-    /// forgets to bump `Scene::generation` still gets the right table (a compare of a few
-    /// nodes per frame).
-    table: Option<(TransferFunction, u32, PreTable)>,
+    /// The pre-integration table of the scene's transfer function and unit distance.
+    table: TableCache,
     last: FrameStats,
     /// Frame-time budget in seconds for automatic level of detail.
     budget: Option<f64>,
@@ -113,7 +110,7 @@ impl CpuPtBackend {
         CpuPtBackend {
             scale: 1.0,
             band_rows: BAND_ROWS,
-            table: None,
+            table: TableCache::default(),
             last: FrameStats::default(),
             budget: None,
             mode: RasterMode::default(),
@@ -176,18 +173,6 @@ impl CpuPtBackend {
         self.band_rows = rows.max(1);
     }
 
-    /// Makes `self.table` the table of the scene's transfer function and unit distance.
-    fn update_table(&mut self, scene: &Scene) -> Result<(), RenderError> {
-        let unit = scene.unit_distance.to_bits();
-        if !matches!(&self.table, Some((tf, u, _)) if *u == unit && *tf == scene.tf) {
-            let t = PreTable::new(&scene.tf.bake(TABLE_SIZE), scene.unit_distance).ok_or_else(
-                || RenderError::Invalid(format!("unit distance {}", scene.unit_distance)),
-            )?;
-            self.table = Some((scene.tf.clone(), unit, t));
-        }
-        Ok(())
-    }
-
     /// Checks the scene and view, readies the table and calls `f` with the frame's input, the
     /// pool and the reduced-resolution grid images.
     fn with_frame<R>(
@@ -197,11 +182,7 @@ impl CpuPtBackend {
         f: impl FnOnce(&FrameInput<'_>, &mut Pool, &mut Vec<GridImage>) -> Result<R, RenderError>,
     ) -> Result<R, RenderError> {
         scene.validate()?;
-        for t in &view.tiles {
-            if t.w < 0 || t.h < 0 || t.w * t.h > 1 << 28 {
-                return Err(RenderError::Invalid(format!("tile {t:?} has a bad size")));
-            }
-        }
+        view.check_tiles()?;
         let (near, far) = view.near_far(&scene.bounds());
         let cam = &view.camera;
         let wall = Rect::new(0, 0, view.wall_width.into(), view.wall_height.into());
@@ -216,10 +197,7 @@ impl CpuPtBackend {
             near,
             far,
         )?;
-        self.update_table(scene)?;
-        let Some((_, _, table)) = &self.table else {
-            return Err(RenderError::Invalid("no transfer function table".into()));
-        };
+        let table = self.table.get(&scene.tf, scene.unit_distance)?;
         let range = scene.tf.range();
         let range = (range.0 as f32, range.1 as f32);
         let volume = scene.volume.then_some(Volume {
@@ -313,6 +291,7 @@ mod tests {
     use super::*;
     use crate::isosurface::piece_isosurface;
     use crate::reference::scenes::grid_piece;
+    use crate::transfer::TransferFunction;
     use crate::OpaqueMesh;
     use geom::camera::Camera;
 

@@ -34,6 +34,35 @@ const TRANS_STOP: f32 = 1e-4;
 /// The most steps of one split segment.
 const MAX_STEPS: usize = 96;
 
+/// The table of the last transfer function and unit distance asked for, rebuilt only when
+/// either changes. Compared by value, so a caller that forgets to bump `Scene::generation`
+/// still gets the right table (a compare of a few nodes per frame).
+#[derive(Clone, Debug, Default)]
+pub struct TableCache(Option<(crate::transfer::TransferFunction, u32, PreTable)>);
+
+impl TableCache {
+    /// The table of `tf` at `unit_distance`, built at [`TABLE_SIZE`] nodes when it changed.
+    pub fn get(
+        &mut self,
+        tf: &crate::transfer::TransferFunction,
+        unit_distance: f32,
+    ) -> Result<&PreTable, crate::backend::RenderError> {
+        let unit = unit_distance.to_bits();
+        if !matches!(&self.0, Some((t, u, _)) if *u == unit && t == tf) {
+            let table = PreTable::new(&tf.bake(TABLE_SIZE), unit_distance).ok_or_else(|| {
+                crate::backend::RenderError::Invalid(format!("unit distance {unit_distance}"))
+            })?;
+            self.0 = Some((tf.clone(), unit, table));
+        }
+        match &self.0 {
+            Some((_, _, t)) => Ok(t),
+            None => Err(crate::backend::RenderError::Invalid(
+                "no transfer function table".into(),
+            )),
+        }
+    }
+}
+
 /// Cumulative tables for one transfer function and one opacity unit distance.
 #[derive(Clone, Debug)]
 pub struct PreTable {

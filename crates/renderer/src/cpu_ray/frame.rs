@@ -1,0 +1,364 @@
+//! One `cpu-ray` frame on the sample grid, for all tiles at once: entry polygons and opaque
+//! geometry prepared once, then bands of rows (one rayon task each, owning its pixels) run
+//! cpu-pt's opaque pass, rasterize their entries and walk their samples.
+
+use super::entry::{entry_polys, raster_poly, Entry, EntryPoly, RayMap, SampleEntries};
+use super::output::SampleRect;
+use super::topology::Topology;
+use super::walk::{walk_lanes, RayState, WalkParams};
+use crate::backend::{OpaqueMesh, Piece, RenderError, RenderTimings};
+use crate::cpu_pt::frame::FrameGeom;
+use crate::cpu_pt::lines::{raster_line, view_point, ScreenLine};
+use crate::cpu_pt::opaque::raster_triangle;
+use crate::cpu_pt::raster::Band;
+use crate::cpu_pt::table::PreTable;
+use crate::cpu_pt::tet::{clipped_bounds, Vert};
+use geom::Vec3;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// The volume of a frame: the piece, its topology and its table.
+#[derive(Clone, Copy, Debug)]
+pub struct RayVolume<'a> {
+    pub piece: &'a Piece,
+    pub topo: &'a Topology,
+    pub table: &'a PreTable,
+    /// The scalar range the table spans.
+    pub range: (f32, f32),
+}
+
+/// Counts of one frame's work.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RayStats {
+    /// Entry events rasterized (duplicates included).
+    pub entries: u64,
+    /// Segments composited.
+    pub fragments: u64,
+    /// Tets visited by the walks (zero-length steps included).
+    pub steps: u64,
+    /// Rays stopped by the step limit.
+    pub limited_rays: u64,
+}
+
+impl RayStats {
+    fn add(&mut self, o: &RayStats) {
+        self.entries += o.entries;
+        self.fragments += o.fragments;
+        self.steps += o.steps;
+        self.limited_rays += o.limited_rays;
+    }
+}
+
+/// The opaque mesh in view space with each triangle's and line's sample box.
+struct Opaque<'a> {
+    mesh: &'a OpaqueMesh,
+    points: Vec<Vec3>,
+    tri_boxes: Vec<Option<[i32; 4]>>,
+    lines: Vec<Option<ScreenLine>>,
+}
+
+impl<'a> Opaque<'a> {
+    fn new(mesh: &'a OpaqueMesh, fg: &FrameGeom) -> Opaque<'a> {
+        let points: Vec<Vec3> = mesh.points.par_iter().map(|&p| view_point(fg, p)).collect();
+        let vert = |i: u32| {
+            let p = points[i as usize];
+            Vert {
+                p: p.into(),
+                g: fg.to_grid(p),
+                u: 0.0,
+            }
+        };
+        let tri_boxes = mesh
+            .triangles
+            .par_iter()
+            .map(|t| clipped_bounds(&t.map(vert), fg).and_then(|b| b.samples()))
+            .collect();
+        let lines = mesh
+            .lines
+            .par_iter()
+            .map(|l| {
+                let p = l.map(|i| points[i as usize]);
+                ScreenLine::new(p, l.map(|i| mesh.colors[i as usize]), fg)
+            })
+            .collect();
+        Opaque {
+            mesh,
+            points,
+            tri_boxes,
+            lines,
+        }
+    }
+
+    /// Z-buffers the triangles, then the lines, that touch the band.
+    fn draw(&self, band: &mut Band, fg: &FrameGeom) {
+        let (x0, y0) = (band.x0, band.y0);
+        let (x1, y1) = (x0 + band.w as i32, y0 + band.h as i32);
+        let touches = |b: &[i32; 4]| b[2] >= x0 && b[0] < x1 && b[3] >= y0 && b[1] < y1;
+        for (t, b) in self.mesh.triangles.iter().zip(&self.tri_boxes) {
+            if b.as_ref().is_some_and(touches) {
+                let p = t.map(|i| self.points[i as usize]);
+                let c = t.map(|i| self.mesh.colors[i as usize]);
+                raster_triangle(&p, &c, band, fg);
+            }
+        }
+        for l in self.lines.iter().flatten() {
+            if touches(&l.samples()) {
+                raster_line(l, band);
+            }
+        }
+    }
+}
+
+/// The rendered samples of one tile's grid rectangle: premultiplied RGBA and window depth,
+/// row-major.
+#[derive(Clone, Debug, Default)]
+pub struct GridPixels {
+    pub color: Vec<[f32; 4]>,
+    pub depth: Vec<f32>,
+}
+
+/// Columns of the blocks a band walks its samples in.
+const BLOCK: usize = 16;
+
+/// One band's rows of one tile.
+#[derive(Clone, Copy, Debug)]
+struct BandSpec {
+    tile: usize,
+    rect: SampleRect,
+}
+
+/// What a band hands back.
+struct BandOut {
+    color: Vec<[f32; 4]>,
+    depth: Vec<f32>,
+    stats: RayStats,
+    entry_s: f64,
+}
+
+/// Renders every tile of the frame on the sample grid.
+pub fn render(
+    volume: Option<RayVolume<'_>>,
+    opaque: &OpaqueMesh,
+    fg: &FrameGeom,
+    tiles: &[SampleRect],
+    band_rows: usize,
+    simd: bool,
+) -> Result<(Vec<GridPixels>, RenderTimings, RayStats), RenderError> {
+    let t0 = Instant::now();
+    let rows = band_rows.max(1);
+    let mut specs = Vec::new();
+    for (tile, r) in tiles.iter().enumerate() {
+        for y in (0..r.h).step_by(rows) {
+            let rect = SampleRect {
+                x0: r.x0,
+                y0: r.y0 + y as i32,
+                w: r.w,
+                h: rows.min(r.h - y),
+            };
+            specs.push(BandSpec { tile, rect });
+        }
+    }
+    let volume = volume.filter(|v| !v.piece.tets.is_empty());
+    let setup = volume.map(|v| {
+        let rays = RayMap::new(fg, v.topo.origin);
+        let polys = entry_polys(v.topo, v.piece, fg, &rays);
+        let bins = bin_polys(&polys, &specs);
+        (v, rays, polys, bins)
+    });
+    let opaque = Opaque::new(opaque, fg);
+    let t1 = Instant::now();
+    let outs: Vec<BandOut> = specs
+        .par_iter()
+        .enumerate()
+        .map(|(bi, spec)| {
+            let r = spec.rect;
+            let mut band = Band::new(fg, r.x0, r.y0, r.w, r.h);
+            opaque.draw(&mut band, fg);
+            match &setup {
+                Some((v, rays, polys, bins)) => {
+                    let list = bins[bi].iter().map(|&k| &polys[k as usize]);
+                    volume_band(v, rays, list, &band, fg, simd)
+                }
+                None => finish(&band, fg, |_, _, _| [0.0; 4], RayStats::default()),
+            }
+        })
+        .collect();
+    let mut images: Vec<GridPixels> = tiles
+        .iter()
+        .map(|r| GridPixels {
+            color: Vec::with_capacity(r.w * r.h),
+            depth: Vec::with_capacity(r.w * r.h),
+        })
+        .collect();
+    let mut stats = RayStats::default();
+    let mut entry_s = 0.0;
+    for (spec, out) in specs.iter().zip(outs) {
+        stats.add(&out.stats);
+        entry_s += out.entry_s;
+        let img = &mut images[spec.tile];
+        img.color.extend_from_slice(&out.color);
+        img.depth.extend_from_slice(&out.depth);
+    }
+    let t2 = Instant::now();
+    // Per-band entry rasterization runs inside the parallel phase: count its share.
+    let entry_s = entry_s / rayon::current_num_threads().max(1) as f64;
+    Ok((
+        images,
+        RenderTimings {
+            sort_s: 0.0,
+            classify_s: (t1 - t0).as_secs_f64() + entry_s,
+            raster_s: ((t2 - t1).as_secs_f64() - entry_s).max(0.0),
+            readback_s: 0.0,
+        },
+        stats,
+    ))
+}
+
+/// Per band, the polygons whose sample box touches it.
+fn bin_polys(polys: &[EntryPoly], specs: &[BandSpec]) -> Vec<Vec<u32>> {
+    let mut bins = vec![Vec::new(); specs.len()];
+    // Bands of one tile are consecutive, top to bottom, of equal height but the last.
+    let mut first = 0;
+    while first < specs.len() {
+        let tile = specs[first].tile;
+        let end = (first..specs.len())
+            .find(|&k| specs[k].tile != tile)
+            .unwrap_or(specs.len());
+        let (top, rows) = (specs[first].rect.y0, specs[first].rect.h.max(1) as i32);
+        let r = specs[first].rect;
+        let bottom = specs[end - 1].rect.y0 + specs[end - 1].rect.h as i32 - 1;
+        for (k, p) in polys.iter().enumerate() {
+            let b = p.bbox;
+            if b[2] < r.x0 || b[0] >= r.x0 + r.w as i32 || b[3] < top || b[1] > bottom {
+                continue;
+            }
+            let a = (b[1].max(top) - top) / rows;
+            let z = (b[3].min(bottom) - top) / rows;
+            for bin in &mut bins[first + a as usize..=first + z as usize] {
+                bin.push(k as u32);
+            }
+        }
+        first = end;
+    }
+    bins
+}
+
+/// The band's samples with entries, in blocks of [`BLOCK`] columns, row by row inside a
+/// block: the rays of a block cross a narrow pencil of tets that stays in cache.
+fn walk_order(band: &Band, grouped: &SampleEntries) -> Vec<u32> {
+    let mut order = Vec::new();
+    for x0 in (0..band.w).step_by(BLOCK) {
+        for j in 0..band.h {
+            for i in x0..(x0 + BLOCK).min(band.w) {
+                let at = j * band.w + i;
+                if grouped.start[at] < grouped.start[at + 1] {
+                    order.push(at as u32);
+                }
+            }
+        }
+    }
+    order
+}
+
+/// Rasterizes a band's entries and walks its samples.
+fn volume_band<'p>(
+    v: &RayVolume<'_>,
+    rays: &RayMap,
+    polys: impl Iterator<Item = &'p EntryPoly>,
+    band: &Band,
+    fg: &FrameGeom,
+    simd: bool,
+) -> BandOut {
+    let t = Instant::now();
+    let rect = SampleRect {
+        x0: band.x0,
+        y0: band.y0,
+        w: band.w,
+        h: band.h,
+    };
+    let mut entries: Vec<Entry> = Vec::new();
+    for p in polys {
+        raster_poly(p, v.topo, rays, rect, fg.near, &mut entries);
+    }
+    let grouped = SampleEntries::group(&entries, band.w * band.h);
+    let entry_s = t.elapsed().as_secs_f64();
+    let (lo, hi) = v.range;
+    let params = WalkParams {
+        tets: &v.topo.tets,
+        table: v.table,
+        lo,
+        inv: if hi > lo { 1.0 / (hi - lo) } else { 0.0 },
+        scale: v.topo.diagonal as f32,
+        simd: simd && crate::cpu_pt::simd::available(),
+    };
+    let mut stats = RayStats {
+        entries: entries.len() as u64,
+        ..RayStats::default()
+    };
+    let n = band.w * band.h;
+    let mut rgba = vec![[0.0f32; 4]; n];
+    let mut walked = RayStats::default();
+    let order = walk_order(band, &grouped);
+    // Lanes take consecutive samples: neighbouring rays cross the same tets at about the
+    // same time (measured: faster than lanes far apart, whose misses would overlap).
+    let mut queue = order.iter();
+    let next_ray = |_lane: usize| {
+        let at = *queue.next()? as usize;
+        let (i, j) = (at % band.w, at / band.w);
+        let (gx, gy) = ((band.x0 + i as i32) as f32, (band.y0 + j as i32) as f32);
+        let h = band.stop[at];
+        let t_stop = if fg.parallel { -h } else { 1.0 / h };
+        let range = (grouped.start[at], grouped.start[at + 1]);
+        Some((
+            at,
+            RayState::new(rays.ray(gx, gy), band.ray_len[at], t_stop, range),
+        ))
+    };
+    walk_lanes(&params, &grouped.items, next_ray, |at, s| {
+        rgba[at] = s.out.rgba;
+        walked.fragments += u64::from(s.out.fragments);
+        walked.steps += u64::from(s.out.steps);
+        walked.limited_rays += u64::from(s.out.limited);
+    });
+    let mut out = finish(band, fg, |k, _, _| rgba[k], RayStats::default());
+    stats.add(&walked);
+    out.stats = stats;
+    out.entry_s = entry_s;
+    out
+}
+
+/// The band's pixels: the volume colour `volume(k, gx, gy)` of each sample over the opaque
+/// surface behind it, and the surface's window depth (1 where there is none).
+fn finish(
+    band: &Band,
+    fg: &FrameGeom,
+    mut volume: impl FnMut(usize, f32, f32) -> [f32; 4],
+    stats: RayStats,
+) -> BandOut {
+    let n = band.w * band.h;
+    let mut color = Vec::with_capacity(n);
+    let mut depth = Vec::with_capacity(n);
+    for j in 0..band.h {
+        let gy = (band.y0 + j as i32) as f32;
+        for i in 0..band.w {
+            let gx = (band.x0 + i as i32) as f32;
+            let k = j * band.w + i;
+            let v = volume(k, gx, gy);
+            let s = band.surface[k];
+            let left = 1.0 - v[3];
+            color.push(std::array::from_fn(|c| v[c] + left * s[c]));
+            let has_surface = s[3] > 0.0;
+            depth.push(if has_surface {
+                fg.window_depth(gx, gy, band.stop[k])
+            } else {
+                1.0
+            });
+        }
+    }
+    BandOut {
+        color,
+        depth,
+        stats,
+        entry_s: 0.0,
+    }
+}
