@@ -170,6 +170,18 @@ pub struct FrameView {
     pub near_far: Option<(f64, f64)>,
 }
 
+/// `scale` when it is a resolution scale a backend can render at (0 < scale ≤ 1), else an
+/// error naming it.
+pub fn check_resolution_scale(scale: f32) -> Result<f32, RenderError> {
+    if scale > 0.0 && scale <= 1.0 {
+        Ok(scale)
+    } else {
+        Err(RenderError::Invalid(format!(
+            "resolution scale {scale} must be in (0, 1]"
+        )))
+    }
+}
+
 impl FrameView {
     /// An error naming the first tile with a negative size or more than 2^28 pixels.
     pub fn check_tiles(&self) -> Result<(), RenderError> {

@@ -155,12 +155,7 @@ impl CpuPtBackend {
     /// Renders on a grid of `scale` samples per pixel and axis (1, ½, ¼, …; 0 < scale ≤ 1)
     /// and upsamples: the level of detail for interaction.
     pub fn set_resolution_scale(&mut self, scale: f32) -> Result<(), RenderError> {
-        if !(scale > 0.0 && scale <= 1.0) {
-            return Err(RenderError::Invalid(format!(
-                "resolution scale {scale} must be in (0, 1]"
-            )));
-        }
-        self.scale = scale;
+        self.scale = crate::backend::check_resolution_scale(scale)?;
         Ok(())
     }
 

@@ -100,12 +100,7 @@ impl CpuRayBackend {
     /// Renders on a grid of `scale` samples per pixel and axis (0 < scale ≤ 1) and
     /// reconstructs the tiles bilinearly.
     pub fn set_resolution_scale(&mut self, scale: f32) -> Result<(), RenderError> {
-        if !(scale > 0.0 && scale <= 1.0) {
-            return Err(RenderError::Invalid(format!(
-                "resolution scale {scale} must be in (0, 1]"
-            )));
-        }
-        self.scale = scale;
+        self.scale = crate::backend::check_resolution_scale(scale)?;
         Ok(())
     }
 
