@@ -360,3 +360,46 @@ fn bad_topology_hits_the_step_limit_or_draws_once() {
     assert_eq!(got.color, want.color);
     assert!(want.color.iter().filter(|c| c[3] > 0.1).count() > 20);
 }
+
+/// Boundary faces far smaller than a sample, far from the grid's origin (as clipping at a
+/// piece's split plane leaves them): every ray through the top of a 1.8-pixel cube cut into
+/// 16³ cells (faces of 0.11 pixels) near the wall's bottom right corner enters it. (The
+/// shoelace area of such a face in absolute grid coordinates came out 0 or with the wrong
+/// sign, and those rays entered nothing.)
+#[test]
+fn rays_enter_tiny_boundary_faces_far_from_the_grid_origin() {
+    use renderer::reference::scenes::{constant_tf, grid_piece, top_view, view};
+    // One world unit per pixel: pixel (i, j) is centred on x = i + ½ − 400, y = 400 − j − ½.
+    let (lo, hi, depth) = (199.85f32, 201.65f32, 0.7f32);
+    let piece = grid_piece(16, [lo, -hi, 0.0], [hi, -lo, depth], |_| 0.5);
+    let (opacity, unit) = (0.8, 0.5);
+    let scene = volume_scene(piece, constant_tf([1.0, 0.5, 0.25], opacity), unit);
+    let mut v = view(top_view(0.0, 0.0, 400.0), 800, 800, (1.0, 10.0));
+    let tile = geom::Rect::new(596, 596, 10, 10);
+    v.tiles = vec![tile];
+    let img = CpuRayBackend::new().render(&scene, &v).unwrap().0.remove(0);
+    let want = 1.0 - (-(opacity as f32) * depth / unit).exp();
+    let mut inside = 0;
+    for j in 0..10 {
+        for i in 0..10 {
+            let (x, y) = (
+                (596 + i) as f32 + 0.5 - 400.0,
+                400.0 - (596 + j) as f32 - 0.5,
+            );
+            let margin = [x - lo, hi - x, -y - lo, hi + y]
+                .into_iter()
+                .fold(f32::INFINITY, f32::min);
+            let a = img.color[j * 10 + i][3];
+            if margin > 0.05 {
+                inside += 1;
+                assert!(
+                    (a - want).abs() < 1e-4,
+                    "sample ({i}, {j}): alpha {a}, want {want}"
+                );
+            } else if margin < -0.05 {
+                assert_eq!(a, 0.0, "sample ({i}, {j}) outside the cube");
+            }
+        }
+    }
+    assert_eq!(inside, 4);
+}

@@ -87,9 +87,31 @@ pub struct EntryPoly {
     pub pts: [[f32; 2]; 4],
     pub n: u8,
     pub face: u8,
+    /// The sign of its area (±1): which side of its edges is inside.
+    pub orient: f32,
     pub tet: u32,
     /// Inclusive sample box (x0, y0, x1, y1).
     pub bbox: [i32; 4],
+}
+
+/// Twice the signed area of the polygon `g`, from its vertices relative to the first.
+///
+/// Relative, because the faces that clipping at a piece's boundary leaves can be far smaller
+/// than a sample, far from the grid's origin: the shoelace sum of absolute coordinates (terms
+/// near x·y ~ 10⁵, rounded to ~10⁻²) then loses such an area, to 0 (the face dropped) or to
+/// the wrong sign (its edges turned inside out), and the rays through it enter nowhere. The
+/// differences of nearby vertices are exact in f32 (Sterbenz), so the area keeps its sign.
+#[inline]
+fn area2(g: &[[f32; 2]]) -> f32 {
+    let Some(&p0) = g.first() else { return 0.0 };
+    let rel = |q: [f32; 2]| [q[0] - p0[0], q[1] - p0[1]];
+    g.windows(2)
+        .skip(1)
+        .map(|w| {
+            let (a, b) = (rel(w[0]), rel(w[1]));
+            a[0] * b[1] - a[1] * b[0]
+        })
+        .sum()
 }
 
 /// A polygon from view-space points, or None when it covers no sample or is degenerate.
@@ -99,11 +121,7 @@ fn poly_of(fg: &FrameGeom, pts: &[Vec3], tet: u32, face: u8) -> Option<EntryPoly
         g[k] = fg.to_grid(*p);
     }
     let n = pts.len();
-    let mut area = 0.0f32;
-    for k in 0..n {
-        let (a, b) = (g[k], g[(k + 1) % n]);
-        area += a[0] * b[1] - a[1] * b[0];
-    }
+    let area = area2(&g[..n]);
     if area == 0.0 || !area.is_finite() {
         return None;
     }
@@ -126,6 +144,7 @@ fn poly_of(fg: &FrameGeom, pts: &[Vec3], tet: u32, face: u8) -> Option<EntryPoly
         pts: g,
         n: n as u8,
         face,
+        orient: area.signum(),
         tet,
         bbox,
     })
@@ -305,16 +324,15 @@ pub fn raster_poly(
     }
     let n = poly.n as usize;
     let g = &poly.pts;
-    let mut area = 0.0f32;
-    for k in 0..n {
-        let (a, b) = (g[k], g[(k + 1) % n]);
-        area += a[0] * b[1] - a[1] * b[0];
-    }
-    let s = area.signum();
-    // Edge k: inside where ex·x + ey·y + ec ≥ −eps·|edge|, oriented by the area's sign.
+    let s = poly.orient;
+    // Edge k: inside where ex·x + ey·y + ec ≥ −eps·|edge|, oriented by the area's sign, in
+    // coordinates relative to the first vertex (small numbers for a small polygon, see
+    // [`area2`]).
+    let p0 = g[0];
+    let rel = |q: [f32; 2]| [q[0] - p0[0], q[1] - p0[1]];
     let mut edges = [[0.0f32; 3]; 4];
     for (k, e) in edges.iter_mut().enumerate().take(n) {
-        let (a, b) = (g[k], g[(k + 1) % n]);
+        let (a, b) = (rel(g[k]), rel(g[(k + 1) % n]));
         let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
         let len = (dx * dx + dy * dy).sqrt();
         *e = [
@@ -329,12 +347,12 @@ pub fn raster_poly(
         (Vec3::new(rec.nx[f], rec.ny[f], rec.nz[f]), rec.e[f])
     });
     for y in y0..=y1 {
-        let gy = y as f32;
+        let (gy, ry) = (y as f32, y as f32 - p0[1]);
         for x in x0..=x1 {
-            let gx = x as f32;
+            let (gx, rx) = (x as f32, x as f32 - p0[0]);
             if !edges[..n]
                 .iter()
-                .all(|e| e[0] * gx + e[1] * gy + e[2] >= 0.0)
+                .all(|e| e[0] * rx + e[1] * ry + e[2] >= 0.0)
             {
                 continue;
             }
