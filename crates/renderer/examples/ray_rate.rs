@@ -1,9 +1,15 @@
 //! cpu-ray against cpu-pt, back to back, on `synthetic:N` after a camera reset:
 //! `cargo run --release -p renderer --example ray_rate -- [--mesh 60,100] [--size 800]
-//! [--frames 5] [--threads 1,2] [--only pt|ray]`. Per mesh and thread count: the per-scene
-//! topology build time of cpu-ray, the median frame time of each backend over `frames` frames
-//! after a warm-up, their work counts, the ratio, and the largest and mean channel difference
-//! between the two images (of 255).
+//! [--frames 5] [--threads 1,2] [--only pt|ray] [--pieces 2,4]`. Per mesh and thread count:
+//! the per-scene topology build time of cpu-ray, the median frame time of each backend over
+//! `frames` frames after a warm-up, their work counts, the ratio, and the largest and mean
+//! channel difference between the two images (of 255). With `--pieces`, also the mesh split
+//! into P pieces as a kd-tree of the tets' centroids splits it (unclipped), each rendered by a
+//! backend of its own as a rank would: the CPU time of all P per frame, beside one piece's.
+//!
+//! `--raw` (a flag; with one mesh and the first thread count) prints cpu-ray's raw rates
+//! instead ([`renderer::cpu_ray::rates`]) as JSON on stdout, for `cargo xtask bench`. `--size`
+//! takes N or WxH.
 
 use geom::camera::Camera;
 use renderer::cpu_pt::CpuPtBackend;
@@ -15,10 +21,12 @@ use std::time::Instant;
 
 struct Args {
     meshes: Vec<usize>,
-    size: u32,
+    size: (u32, u32),
     frames: usize,
     threads: Vec<usize>,
     only: Option<String>,
+    pieces: Vec<usize>,
+    raw: bool,
 }
 
 fn list(v: &str) -> Vec<usize> {
@@ -28,30 +36,49 @@ fn list(v: &str) -> Vec<usize> {
 fn args() -> Result<Args, String> {
     let mut a = Args {
         meshes: vec![60, 100],
-        size: 800,
+        size: (800, 800),
         frames: 5,
         threads: vec![1, 2],
         only: None,
+        pieces: Vec::new(),
+        raw: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
+        if k == "--raw" {
+            a.raw = true;
+            continue;
+        }
         let v = it.next().ok_or(format!("{k} needs a value"))?;
         match k.as_str() {
             "--mesh" => a.meshes = list(&v),
-            "--size" => a.size = v.parse().map_err(|_| format!("--size {v}"))?,
+            "--size" => {
+                let (w, h) = v.split_once('x').unwrap_or((&v, &v));
+                a.size = w
+                    .parse()
+                    .ok()
+                    .zip(h.parse().ok())
+                    .ok_or(format!("--size {v}: N or WxH"))?;
+            }
             "--frames" => a.frames = v.parse().map_err(|_| format!("--frames {v}"))?,
             "--threads" => a.threads = list(&v),
             "--only" => a.only = Some(v),
+            "--pieces" => a.pieces = list(&v),
             _ => return Err(format!("unknown option {k}")),
         }
     }
-    if a.frames == 0 || a.size == 0 || a.meshes.is_empty() || a.threads.is_empty() {
+    if a.frames == 0
+        || a.size.0 == 0
+        || a.size.1 == 0
+        || a.meshes.is_empty()
+        || a.threads.is_empty()
+    {
         return Err("--frames, --size, --mesh and --threads must be non-empty and positive".into());
     }
     Ok(a)
 }
 
-fn scene_of(n: usize, size: u32) -> Result<(Scene, FrameView), String> {
+fn scene_of(n: usize, (w, h): (u32, u32)) -> Result<(Scene, FrameView), String> {
     let m = mesh::synthetic::synthetic(n);
     let arr = m.point_arrays.first().ok_or("no point array")?;
     let s: Vec<f64> = (0..arr.len()).map(|i| arr.magnitude(i)).collect();
@@ -68,8 +95,8 @@ fn scene_of(n: usize, size: u32) -> Result<(Scene, FrameView), String> {
         generation: 1,
     };
     let mut cam = Camera::default();
-    cam.reset(&bounds, 1.0);
-    let mut view = FrameView::single(cam, size, size);
+    cam.reset(&bounds, f64::from(w) / f64::from(h));
+    let mut view = FrameView::single(cam, w, h);
     view.near_far = Some(cam.clipping_range(&bounds));
     Ok((scene, view))
 }
@@ -117,6 +144,76 @@ fn time(b: &mut dyn Backend, s: &Scene, v: &FrameView, frames: usize) -> Result<
     })
 }
 
+/// The tets of `piece` split into `p` pieces: recursive median cuts of the centroids across
+/// their widest extent, in proportion for odd counts (every piece keeps all points).
+fn split(piece: &Piece, p: usize) -> Vec<Piece> {
+    let centroid = |t: &[u32; 4]| -> [f32; 3] {
+        std::array::from_fn(|a| t.iter().map(|&v| piece.points[v as usize][a]).sum::<f32>() / 4.0)
+    };
+    let mut ids: Vec<(u32, [f32; 3])> = piece
+        .tets
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (i as u32, centroid(t)))
+        .collect();
+    let mut out = Vec::new();
+    cut(&mut ids, p.max(1), &mut |part| {
+        out.push(Piece {
+            points: piece.points.clone(),
+            scalars: piece.scalars.clone(),
+            tets: part.iter().map(|&(i, _)| piece.tets[i as usize]).collect(),
+        })
+    });
+    out
+}
+
+fn cut(ids: &mut [(u32, [f32; 3])], p: usize, emit: &mut impl FnMut(&[(u32, [f32; 3])])) {
+    if p <= 1 || ids.len() < 2 {
+        emit(ids);
+        return;
+    }
+    let ext = |a: usize| {
+        let v = ids.iter().map(|x| x.1[a]);
+        v.clone().fold(f32::NEG_INFINITY, f32::max) - v.fold(f32::INFINITY, f32::min)
+    };
+    let axis = (0..3)
+        .max_by(|&a, &b| ext(a).total_cmp(&ext(b)))
+        .unwrap_or(0);
+    let left = p / 2;
+    let k = ids.len() * left / p;
+    ids.select_nth_unstable_by(k, |a, b| a.1[axis].total_cmp(&b.1[axis]));
+    let (a, b) = ids.split_at_mut(k);
+    cut(a, left, emit);
+    cut(b, p - left, emit);
+}
+
+/// Each piece rendered by a cpu-ray backend of its own: the sum of their median CPU seconds
+/// per frame, the largest median wall time, and the sums of fragments, steps and entries.
+fn time_pieces(
+    pieces: &[Piece],
+    scene: &Scene,
+    view: &FrameView,
+    frames: usize,
+) -> Result<(f64, f64, [u64; 3]), String> {
+    let (mut cpu, mut wall, mut sum) = (0.0, 0.0f64, [0u64; 3]);
+    for (k, p) in pieces.iter().enumerate() {
+        let s = Scene {
+            piece: p.clone(),
+            generation: 100 + k as u64,
+            ..scene.clone()
+        };
+        let mut b = CpuRayBackend::new();
+        let t = time(&mut b, &s, view, frames)?;
+        cpu += t.cpu;
+        wall = wall.max(t.wall);
+        let st = b.last_stats();
+        for (x, y) in sum.iter_mut().zip([st.fragments, st.steps, st.entries]) {
+            *x += y;
+        }
+    }
+    Ok((cpu, wall, sum))
+}
+
 fn main() {
     if let Err(e) = run() {
         eprintln!("error: {e}");
@@ -124,8 +221,29 @@ fn main() {
     }
 }
 
+/// `--raw`: cpu-ray's raw rates on the first mesh with the first thread count, as JSON.
+fn raw(a: &Args) -> Result<(), String> {
+    use renderer::cpu_ray::rates::{measure, RateOptions};
+    let (scene, view) = scene_of(a.meshes[0], a.size)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads[0].max(1))
+        .build()
+        .map_err(|e| e.to_string())?;
+    let opts = RateOptions {
+        frames: a.frames,
+        simd: true,
+    };
+    let r = pool.install(|| measure(&mut CpuRayBackend::new(), &scene, &view, &opts));
+    let r = r.map_err(|e| e.to_string())?;
+    println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
+    Ok(())
+}
+
 fn run() -> Result<(), String> {
     let a = args()?;
+    if a.raw {
+        return raw(&a);
+    }
     for &n in &a.meshes {
         let (scene, view) = scene_of(n, a.size)?;
         let tets = scene.piece.tets.len();
@@ -183,6 +301,18 @@ fn run() -> Result<(), String> {
                         s.entries,
                         s.limited_rays
                     );
+                }
+                for &np in a.pieces.iter().filter(|&&p| p > 1) {
+                    let pieces = split(&scene.piece, np);
+                    if want("ray") {
+                        let (cpu, wall, [f, st, e]) =
+                            time_pieces(&pieces, &scene, &view, a.frames)?;
+                        println!(
+                            "synthetic:{n} {threads} thr {np} pieces: cpu-ray {cpu:.3} s CPU \
+                             per frame in all, slowest piece {wall:.3} s wall; {f} fragments, \
+                             {st} steps, {e} entries"
+                        );
+                    }
                 }
                 if let (Some(p), Some(r)) = (&pt_run, &ray_run) {
                     let (m, mean) = color_diff(&p.img.color, &r.img.color);

@@ -403,3 +403,34 @@ fn rays_enter_tiny_boundary_faces_far_from_the_grid_origin() {
     }
     assert_eq!(inside, 4);
 }
+
+/// A piece seen small in a corner of a large wall: only the box of its entry polygons is
+/// banded (not the wall), the image is empty outside it and the footprint is the box of the
+/// pixels drawn; the same image as the whole tile rendered by cpu-pt.
+#[test]
+fn only_the_box_of_the_piece_is_banded() {
+    use renderer::reference::scenes::{constant_tf, grid_piece, top_view, view};
+    // One world unit per pixel on a 400×300 wall, pixel (i, j) centred on x = i + ½ − 300,
+    // y = 149.5 − j: the cube covers pixels x 300.2..309.8 and y 40.2..49.8 (samples 300..309
+    // by 40..49).
+    let piece = grid_piece(3, [0.2, 100.2, 0.0], [9.8, 109.8, 1.0], |p| p[0] / 20.0);
+    let scene = volume_scene(piece, constant_tf([0.2, 0.6, 1.0], 0.7), 2.0);
+    let v = view(top_view(-100.0, 0.0, 150.0), 400, 300, (1.0, 10.0));
+    let mut b = CpuRayBackend::new();
+    let img = b.render(&scene, &v).unwrap().0.remove(0);
+    let st = b.last_stats();
+    // The polygons' boxes reach one sample past the cube on no side (margins 0.2 and 0.3).
+    assert_eq!(st.samples, 10 * 10, "{st:?}");
+    let lit: Vec<usize> = (0..img.color.len())
+        .filter(|&k| img.color[k][3] > 0.0)
+        .collect();
+    assert_eq!(lit.len(), 100);
+    assert!(lit
+        .iter()
+        .all(|&k| (300..310).contains(&(k % 400)) && (40..50).contains(&(k / 400))));
+    assert!(img.depth.iter().all(|&d| d == 1.0));
+    assert_eq!(img.footprint, Some(geom::Rect::new(300, 40, 10, 10)));
+    let pt = CpuPtBackend::new().render(&scene, &v).unwrap().0.remove(0);
+    let (max, _) = color_diff(&img.color, &pt.color);
+    assert!(max < 1e-3, "max {max}");
+}

@@ -473,6 +473,101 @@ fn raw_rates(root: &Path, label: &str, size: &str, frames: usize) -> Result<Vec<
     Ok(cases)
 }
 
+/// `ray_rate --raw`'s report (`renderer::cpu_ray::rates::RateReport`, the fields shown).
+#[derive(Deserialize)]
+struct RayRateReport {
+    tets: u64,
+    threads: usize,
+    simd: bool,
+    full: RayBodyRun,
+    trivial: RayBodyRun,
+    skip: RayBodyRun,
+    // None (JSON null) where not measurable in the machine's noise, as in `RateReport`.
+    walk_steps_per_s: Option<f64>,
+    full_steps_per_s: Option<f64>,
+    raw_frame_s: Option<f64>,
+    ratio_to_raw: Option<f64>,
+}
+
+#[derive(Deserialize)]
+struct RayBodyRun {
+    frame_s: f64,
+    steps: u64,
+    fragments: u64,
+    entries: u64,
+}
+
+/// The cpu-ray backend's raw rates on one process (all cores), in one run of the renderer's
+/// `ray_rate` example (built here unless `TESSERA_BENCH_BIN_DIR` names the binaries): its real
+/// frame, the frame without a walk (per-frame setup) and with a trivial body (walk rate in
+/// steps/s), the frame those predict and the ratio.
+fn raw_ray_rates(root: &Path, label: &str, size: &str, frames: usize) -> Result<Vec<Case>> {
+    let n = label
+        .strip_prefix("synthetic:")
+        .with_context(|| format!("raw cpu-ray rates need synthetic:N, not {label}"))?;
+    if std::env::var_os("TESSERA_BENCH_BIN_DIR").is_none() {
+        crate::run(std::process::Command::new("cargo").current_dir(root).args([
+            "build",
+            "--release",
+            "--quiet",
+            "-p",
+            "renderer",
+            "--example",
+            "ray_rate",
+        ]))?;
+    }
+    let bin = crate::bench::bin_dir(root).join("examples/ray_rate");
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let out = std::process::Command::new(&bin)
+        .args(["--raw", "--mesh", n, "--size", size, "--frames"])
+        .arg(frames.max(1).to_string())
+        .args(["--threads", &threads.to_string()])
+        .output()
+        .with_context(|| format!("cannot run {}", bin.display()))?;
+    if !out.status.success() {
+        bail!(
+            "{} failed: {}",
+            bin.display(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let r: RayRateReport = serde_json::from_slice(&out.stdout)
+        .with_context(|| format!("{}: unexpected output", bin.display()))?;
+    let name = |q: &str| format!("raw cpu-ray {label} {size} {q}");
+    let tag = |c: Case| {
+        c.param("data", label)
+            .param("view", size)
+            .param("backend", "cpu-ray")
+            .param("threads", r.threads)
+            .param("simd", r.simd)
+            .param("tets", r.tets)
+            .param("steps", r.full.steps)
+            .param("fragments", r.full.fragments)
+            .param("entries", r.full.entries)
+            .param("trivial_steps", r.trivial.steps)
+            .kind("render_breakdown")
+    };
+    let one = |q: &str, unit: &str, v: f64| tag(Case::from_runs(name(q), unit, vec![v]));
+    let mut cases = vec![
+        one("real frame", "s", r.full.frame_s),
+        one("frame, no walk", "s", r.skip.frame_s),
+        one("frame, trivial body", "s", r.trivial.frame_s),
+    ];
+    let rates = [
+        ("walk rate", "steps/s", r.walk_steps_per_s),
+        ("real walk rate", "steps/s", r.full_steps_per_s),
+        ("frame the raw rates predict", "s", r.raw_frame_s),
+        ("real / raw", "ratio", r.ratio_to_raw),
+    ];
+    for (q, unit, v) in rates {
+        match v.filter(|v| v.is_finite()) {
+            Some(v) => cases.push(one(q, unit, v)),
+            None => eprintln!("bench: raw cpu-ray {label} {size} {q}: not measurable in this run"),
+        }
+    }
+    Ok(cases)
+}
+
 /// Write a 2×2 wall of `w × h` tiles (display ranks 0..3, so it needs 4 ranks or more).
 fn wall_toml(root: &Path, w: u32, h: u32) -> Result<String> {
     let text = format!(
@@ -545,6 +640,10 @@ pub fn render(root: &Path, quick: bool, out: &mut Vec<Case>) {
         let name = format!("raw cpu-pt {label} {size}");
         attempt(out, "render_breakdown", &name, || {
             raw_rates(root, label, size, frames / 2)
+        });
+        let name = format!("raw cpu-ray {label} {size}");
+        attempt(out, "render_breakdown", &name, || {
+            raw_ray_rates(root, label, size, frames / 2)
         });
     }
 }

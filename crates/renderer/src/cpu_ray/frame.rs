@@ -1,11 +1,15 @@
 //! One `cpu-ray` frame on the sample grid, for all tiles at once: entry polygons and opaque
 //! geometry prepared once, then bands of rows (one rayon task each, owning its pixels) run
 //! cpu-pt's opaque pass, rasterize their entries and walk their samples.
+//!
+//! Only the samples inside the box of everything drawn (the entry polygons' and the opaque
+//! geometry's sample boxes) are banded: a rank's piece usually covers a part of the wall, and
+//! the rest of each tile is left empty (colour 0, depth 1) without per-sample work.
 
 use super::entry::{entry_polys, raster_poly, Entry, EntryPoly, RayMap, SampleEntries};
 use super::output::SampleRect;
 use super::topology::Topology;
-use super::walk::{walk_lanes, RayState, WalkParams};
+use super::walk::{walk_lanes, RayState, WalkBody, WalkMode, WalkParams};
 use crate::backend::{OpaqueMesh, Piece, RenderError, RenderTimings};
 use crate::cpu_pt::frame::FrameGeom;
 use crate::cpu_pt::lines::{raster_line, view_point, ScreenLine};
@@ -38,6 +42,8 @@ pub struct RayStats {
     pub steps: u64,
     /// Rays stopped by the step limit.
     pub limited_rays: u64,
+    /// Samples banded (in each tile, the box of everything drawn).
+    pub samples: u64,
 }
 
 impl RayStats {
@@ -46,6 +52,7 @@ impl RayStats {
         self.fragments += o.fragments;
         self.steps += o.steps;
         self.limited_rays += o.limited_rays;
+        self.samples += o.samples;
     }
 }
 
@@ -115,6 +122,38 @@ impl<'a> Opaque<'a> {
 pub struct GridPixels {
     pub color: Vec<[f32; 4]>,
     pub depth: Vec<f32>,
+    /// The part of the rectangle rendered (outside it: colour 0, depth 1); None: nothing.
+    pub drawn: Option<SampleRect>,
+}
+
+/// An inclusive sample box (x0, y0, x1, y1).
+type SampleBox = [i32; 4];
+
+/// The smallest box holding `a` and `b`.
+fn union(a: Option<SampleBox>, b: SampleBox) -> Option<SampleBox> {
+    Some(match a {
+        None => b,
+        Some(a) => [
+            a[0].min(b[0]),
+            a[1].min(b[1]),
+            a[2].max(b[2]),
+            a[3].max(b[3]),
+        ],
+    })
+}
+
+/// The part of `r` inside the box `b`, or None when empty.
+fn clip_rect(r: &SampleRect, b: SampleBox) -> Option<SampleRect> {
+    let x0 = r.x0.max(b[0]);
+    let y0 = r.y0.max(b[1]);
+    let x1 = (r.x0 + r.w as i32 - 1).min(b[2]);
+    let y1 = (r.y0 + r.h as i32 - 1).min(b[3]);
+    (x0 <= x1 && y0 <= y1).then(|| SampleRect {
+        x0,
+        y0,
+        w: (x1 - x0 + 1) as usize,
+        h: (y1 - y0 + 1) as usize,
+    })
 }
 
 /// Columns of the blocks a band walks its samples in.
@@ -142,30 +181,47 @@ pub fn render(
     fg: &FrameGeom,
     tiles: &[SampleRect],
     band_rows: usize,
-    simd: bool,
+    mode: WalkMode,
 ) -> Result<(Vec<GridPixels>, RenderTimings, RayStats), RenderError> {
     let t0 = Instant::now();
     let rows = band_rows.max(1);
-    let mut specs = Vec::new();
-    for (tile, r) in tiles.iter().enumerate() {
-        for y in (0..r.h).step_by(rows) {
-            let rect = SampleRect {
-                x0: r.x0,
-                y0: r.y0 + y as i32,
-                w: r.w,
-                h: rows.min(r.h - y),
-            };
-            specs.push(BandSpec { tile, rect });
-        }
-    }
     let volume = volume.filter(|v| !v.piece.tets.is_empty());
     let setup = volume.map(|v| {
         let rays = RayMap::new(fg, v.topo.origin);
         let polys = entry_polys(v.topo, v.piece, fg, &rays);
+        (v, rays, polys)
+    });
+    let opaque = Opaque::new(opaque, fg);
+    let mut drawn: Option<SampleBox> = None;
+    for b in setup.iter().flat_map(|s| s.2.iter().map(|p| p.bbox)) {
+        drawn = union(drawn, b);
+    }
+    for b in opaque.tri_boxes.iter().flatten() {
+        drawn = union(drawn, *b);
+    }
+    for l in opaque.lines.iter().flatten() {
+        drawn = union(drawn, l.samples());
+    }
+    let drawn: Vec<Option<SampleRect>> = tiles
+        .iter()
+        .map(|r| drawn.and_then(|b| clip_rect(r, b)))
+        .collect();
+    let mut specs = Vec::new();
+    for (tile, d) in drawn.iter().enumerate() {
+        let Some(r) = d else { continue };
+        for y in (0..r.h).step_by(rows) {
+            let rect = SampleRect {
+                y0: r.y0 + y as i32,
+                h: rows.min(r.h - y),
+                ..*r
+            };
+            specs.push(BandSpec { tile, rect });
+        }
+    }
+    let setup = setup.map(|(v, rays, polys)| {
         let bins = bin_polys(&polys, &specs);
         (v, rays, polys, bins)
     });
-    let opaque = Opaque::new(opaque, fg);
     let t1 = Instant::now();
     let outs: Vec<BandOut> = specs
         .par_iter()
@@ -177,27 +233,40 @@ pub fn render(
             match &setup {
                 Some((v, rays, polys, bins)) => {
                     let list = bins[bi].iter().map(|&k| &polys[k as usize]);
-                    volume_band(v, rays, list, &band, fg, simd)
+                    volume_band(v, rays, list, &band, fg, mode)
                 }
                 None => finish(&band, fg, |_, _, _| [0.0; 4], RayStats::default()),
             }
         })
         .collect();
+    // Zeroed colour comes from the allocator's zeroed pages: only the drawn rows are touched.
     let mut images: Vec<GridPixels> = tiles
         .iter()
-        .map(|r| GridPixels {
-            color: Vec::with_capacity(r.w * r.h),
-            depth: Vec::with_capacity(r.w * r.h),
+        .zip(drawn)
+        .map(|(r, drawn)| GridPixels {
+            color: vec![[0.0; 4]; r.w * r.h],
+            depth: vec![1.0; r.w * r.h],
+            drawn,
         })
         .collect();
-    let mut stats = RayStats::default();
+    let mut stats = RayStats {
+        samples: specs.iter().map(|s| (s.rect.w * s.rect.h) as u64).sum(),
+        ..RayStats::default()
+    };
     let mut entry_s = 0.0;
     for (spec, out) in specs.iter().zip(outs) {
         stats.add(&out.stats);
         entry_s += out.entry_s;
+        let t = &tiles[spec.tile];
         let img = &mut images[spec.tile];
-        img.color.extend_from_slice(&out.color);
-        img.depth.extend_from_slice(&out.depth);
+        let r = spec.rect;
+        let at = (r.y0 - t.y0) as usize * t.w + (r.x0 - t.x0) as usize;
+        let rows = out.color.chunks_exact(r.w).zip(out.depth.chunks_exact(r.w));
+        for (j, (c, d)) in rows.enumerate() {
+            let k = at + j * t.w;
+            img.color[k..k + r.w].copy_from_slice(c);
+            img.depth[k..k + r.w].copy_from_slice(d);
+        }
     }
     let t2 = Instant::now();
     // Per-band entry rasterization runs inside the parallel phase: count its share.
@@ -267,7 +336,7 @@ fn volume_band<'p>(
     polys: impl Iterator<Item = &'p EntryPoly>,
     band: &Band,
     fg: &FrameGeom,
-    simd: bool,
+    mode: WalkMode,
 ) -> BandOut {
     let t = Instant::now();
     let rect = SampleRect {
@@ -289,7 +358,8 @@ fn volume_band<'p>(
         lo,
         inv: if hi > lo { 1.0 / (hi - lo) } else { 0.0 },
         scale: v.topo.diagonal as f32,
-        simd: simd && crate::cpu_pt::simd::available(),
+        simd: mode.simd && crate::cpu_pt::simd::available(),
+        trivial: mode.body == WalkBody::Trivial,
     };
     let mut stats = RayStats {
         entries: entries.len() as u64,
@@ -298,7 +368,10 @@ fn volume_band<'p>(
     let n = band.w * band.h;
     let mut rgba = vec![[0.0f32; 4]; n];
     let mut walked = RayStats::default();
-    let order = walk_order(band, &grouped);
+    let order = match mode.body {
+        WalkBody::Skip => Vec::new(),
+        _ => walk_order(band, &grouped),
+    };
     // Lanes take consecutive samples: neighbouring rays cross the same tets at about the
     // same time (measured: faster than lanes far apart, whose misses would overlap).
     let mut queue = order.iter();

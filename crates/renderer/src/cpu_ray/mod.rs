@@ -32,6 +32,12 @@
 //! frame on synthetic:60 (1.08 M tets, 36 M fragments) and under half of it on synthetic:100
 //! (5 M tets, 54 M fragments): its cost follows the fragments, not the tets.
 //!
+//! Only the samples inside the box of the frame's entry polygons and opaque geometry are
+//! banded ([`frame`]): a rank's piece covers part of the wall, and the per-sample fixed costs
+//! (band buffers, entry lists, output) are not paid over the rest. [`rates`] measures the raw
+//! walk rate (a trivial body: steps/s of exits, moves and compositing without the
+//! pre-integrated shading) and the per-frame setup alone (no walk), beside the real frame.
+//!
 //! # Level of detail
 //! [`CpuRayBackend::set_resolution_scale`] renders on a coarser sample grid shared by all
 //! tiles and reconstructs bilinearly ([`output`]), as cpu-pt does.
@@ -39,6 +45,7 @@
 pub mod entry;
 pub mod frame;
 pub mod output;
+pub mod rates;
 #[cfg(target_arch = "x86_64")]
 mod soa;
 pub mod topology;
@@ -53,6 +60,7 @@ use frame::RayVolume;
 use geom::Rect;
 use std::time::Instant;
 use topology::Topology;
+pub use walk::{WalkBody, WalkMode};
 
 /// Default rows per band.
 const BAND_ROWS: usize = 16;
@@ -75,7 +83,7 @@ pub struct CpuRayBackend {
     topo: Option<CachedTopology>,
     last: RayStats,
     build_s: f64,
-    simd: bool,
+    mode: WalkMode,
 }
 
 impl Default for CpuRayBackend {
@@ -93,7 +101,7 @@ impl CpuRayBackend {
             topo: None,
             last: RayStats::default(),
             build_s: 0.0,
-            simd: true,
+            mode: WalkMode::default(),
         }
     }
 
@@ -111,7 +119,17 @@ impl CpuRayBackend {
     /// Whether the walk may use AVX2 where the CPU has it (default true); off, every step is
     /// scalar. The images are the same bit for bit.
     pub fn set_simd(&mut self, on: bool) {
-        self.simd = on;
+        self.mode.simd = on;
+    }
+
+    /// What the walk does per segment (default [`WalkBody::Full`]; the others measure the
+    /// raw rates, see [`rates`]).
+    pub fn set_walk_body(&mut self, body: WalkBody) {
+        self.mode.body = body;
+    }
+
+    pub fn walk_mode(&self) -> WalkMode {
+        self.mode
     }
 
     /// Rows of one band, the unit of parallel work (default 16).
@@ -215,7 +233,7 @@ impl Backend for CpuRayBackend {
             &fg,
             &grids,
             self.band_rows,
-            self.simd,
+            self.mode,
         )?;
         self.last = stats;
         let t0 = Instant::now();
@@ -224,7 +242,7 @@ impl Backend for CpuRayBackend {
             .iter()
             .zip(grids)
             .zip(pixels)
-            .map(|((t, g), px)| output::tile_image(*t, g, px.color, px.depth, scale))
+            .map(|((t, g), px)| output::tile_image(*t, g, px, scale))
             .collect();
         timings.raster_s += t0.elapsed().as_secs_f64();
         Ok((tiles, timings))

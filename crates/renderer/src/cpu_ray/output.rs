@@ -2,6 +2,7 @@
 //! scale, bilinear reconstruction of premultiplied colour (depth from the nearest sample) when
 //! the scale is below 1, and the footprint of the pixels drawn.
 
+use super::frame::GridPixels;
 use crate::backend::TileImage;
 use geom::Rect;
 
@@ -59,15 +60,25 @@ fn weights(
         .collect()
 }
 
-/// The tile image from the samples `rect` (row-major `color`, `depth`) rendered at `scale`.
-pub fn tile_image(
-    tile: Rect,
-    rect: SampleRect,
-    color: Vec<[f32; 4]>,
-    depth: Vec<f32>,
-    scale: f64,
-) -> TileImage {
+/// The tile image from the samples `rect` (`px`) rendered at `scale`.
+pub fn tile_image(tile: Rect, rect: SampleRect, px: GridPixels, scale: f64) -> TileImage {
     let (w, h) = (tile.w.max(0) as usize, tile.h.max(0) as usize);
+    let GridPixels {
+        color,
+        depth,
+        drawn,
+    } = px;
+    // The pixels that may hold something: at full scale the drawn samples, else all.
+    let window = match (scale == 1.0, drawn) {
+        (_, None) => None,
+        (true, Some(d)) => Some(d),
+        (false, Some(_)) => Some(SampleRect {
+            x0: tile.x as i32,
+            y0: tile.y as i32,
+            w,
+            h,
+        }),
+    };
     let (color, depth) = if scale == 1.0 || rect.w == 0 || rect.h == 0 {
         (color, depth)
     } else {
@@ -90,7 +101,7 @@ pub fn tile_image(
         }
         (c, d)
     };
-    let footprint = footprint_of(tile, w, &color, &depth);
+    let footprint = window.and_then(|win| footprint_of(tile, w, win, &color, &depth));
     TileImage {
         rect: tile,
         color,
@@ -100,18 +111,32 @@ pub fn tile_image(
 }
 
 /// The bounding rectangle of the pixels with colour, opacity or a depth in front of the far
-/// plane.
-fn footprint_of(tile: Rect, w: usize, color: &[[f32; 4]], depth: &[f32]) -> Option<Rect> {
+/// plane, among those of the window `win` (pixel coordinates; the tile's pixels outside it are
+/// empty).
+fn footprint_of(
+    tile: Rect,
+    w: usize,
+    win: SampleRect,
+    color: &[[f32; 4]],
+    depth: &[f32],
+) -> Option<Rect> {
+    let h = color.len() / w.max(1);
+    let cols = (win.x0 as i64 - tile.x).max(0) as usize
+        ..((win.x0 as i64 + win.w as i64 - tile.x).max(0) as usize).min(w);
+    let rows = (win.y0 as i64 - tile.y).max(0) as usize
+        ..((win.y0 as i64 + win.h as i64 - tile.y).max(0) as usize).min(h);
     let mut b: Option<[usize; 4]> = None;
-    for (k, (c, &d)) in color.iter().zip(depth).enumerate() {
-        if *c == [0.0; 4] && d >= 1.0 {
-            continue;
+    for j in rows {
+        for i in cols.clone() {
+            let k = j * w + i;
+            if color[k] == [0.0; 4] && depth[k] >= 1.0 {
+                continue;
+            }
+            b = Some(match b {
+                None => [i, j, i, j],
+                Some([x0, y0, x1, _]) => [x0.min(i), y0, x1.max(i), j],
+            });
         }
-        let (i, j) = (k % w.max(1), k / w.max(1));
-        b = Some(match b {
-            None => [i, j, i, j],
-            Some([x0, y0, x1, _]) => [x0.min(i), y0, x1.max(i), j],
-        });
     }
     b.map(|[x0, y0, x1, y1]| {
         Rect::new(
@@ -151,7 +176,12 @@ mod tests {
         assert_eq!((rect.x0, rect.y0, rect.w, rect.h), (-1, -1, 4, 4));
         let mut color = vec![[0.0; 4]; 16];
         color[2 * 4 + 2] = [1.0; 4];
-        let img = tile_image(Rect::new(0, 0, 4, 4), rect, color, vec![1.0; 16], 0.5);
+        let px = GridPixels {
+            color,
+            depth: vec![1.0; 16],
+            drawn: Some(rect),
+        };
+        let img = tile_image(Rect::new(0, 0, 4, 4), rect, px, 0.5);
         // Pixel centres 0, 1, 2, 3 sit at samples −0.25, 0.25, 0.75, 1.25: the lit sample
         // weighs 0, 0.25, 0.75, 0.75 per axis.
         let at = |i: usize, j: usize| img.color[j * 4 + i][0];

@@ -10,7 +10,7 @@
 //! [`exit_of`]: super::walk::exit_of
 
 use super::topology::{Ray, TetRec, BOUNDARY};
-use super::walk::{RayState, WalkParams, LANES, STEP_LIMIT};
+use super::walk::{RayState, WalkParams, LANES, STEP_LIMIT, TRIVIAL_SEGMENT};
 use crate::cpu_pt::raster::SATURATED;
 use std::arch::x86_64::*;
 
@@ -343,8 +343,12 @@ unsafe fn step(soa: &mut Soa, p: &WalkParams<'_>) -> u32 {
         let mut sat = _mm256_setzero_ps();
         if bits(sh) != 0 {
             // Lanes not shaded get zeros, as the scalar walk's idle lanes do.
-            let [uf, ub, ell] = [u_in, u_out, ell].map(|v| _mm256_and_ps(v, sh));
-            let seg = crate::cpu_pt::simd::avx2::segment(p.table, uf, ub, ell, sh);
+            let seg = if p.trivial {
+                [_mm256_and_ps(_mm256_set1_ps(TRIVIAL_SEGMENT), sh); 4]
+            } else {
+                let [uf, ub, ell] = [u_in, u_out, ell].map(|v| _mm256_and_ps(v, sh));
+                crate::cpu_pt::simd::avx2::segment(p.table, uf, ub, ell, sh)
+            };
             let a = ld(&soa.rgba[3]);
             let tr = _mm256_sub_ps(_mm256_set1_ps(1.0), a);
             for (c, s) in seg.iter().enumerate() {

@@ -27,6 +27,37 @@ pub const LANES: usize = 8;
 /// Groups of [`LANES`] rays in flight in [`walk_lanes`].
 const GROUPS: usize = 2;
 
+/// What the walk does with each segment: shade it (the real body), composite a constant
+/// (the trivial body of the raw rates: the walk's own cost, every step of it) or no walk at
+/// all (the frame's setup alone).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum WalkBody {
+    #[default]
+    Full,
+    Trivial,
+    Skip,
+}
+
+/// How to walk: the body, and whether AVX2 may be used where the CPU has it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WalkMode {
+    pub body: WalkBody,
+    pub simd: bool,
+}
+
+impl Default for WalkMode {
+    fn default() -> Self {
+        WalkMode {
+            body: WalkBody::Full,
+            simd: true,
+        }
+    }
+}
+
+/// The trivial body's premultiplied colour and opacity per segment: small enough that no ray
+/// saturates within [`STEP_LIMIT`]'s reach on the meshes measured (2⁻¹⁰: over 5000 steps).
+pub const TRIVIAL_SEGMENT: f32 = 1.0 / 1024.0;
+
 /// What a sample's walk needs besides its ray and entries.
 #[derive(Clone, Copy, Debug)]
 pub struct WalkParams<'a> {
@@ -39,6 +70,8 @@ pub struct WalkParams<'a> {
     pub scale: f32,
     /// Shade with AVX2.
     pub simd: bool,
+    /// Composite [`TRIVIAL_SEGMENT`] instead of shading.
+    pub trivial: bool,
 }
 
 /// The result of one sample's walk.
@@ -329,7 +362,15 @@ pub fn walk_lanes(
     let exits = |r: &[&TetRec; LANES], ray: &[Ray; LANES]| -> [(f32, usize); LANES] {
         std::array::from_fn(|i| exit_of(r[i], &ray[i]))
     };
-    lanes_loop(p, entries, next_ray, done, exits, shade_scalar);
+    if p.trivial {
+        let trivial = |_: &WalkParams<'_>, _: &[[f32; LANES]; 3], on: &[bool; LANES]| {
+            let lanes = on.map(|o| if o { TRIVIAL_SEGMENT } else { 0.0 });
+            [lanes; 4]
+        };
+        lanes_loop(p, entries, next_ray, done, exits, trivial);
+    } else {
+        lanes_loop(p, entries, next_ray, done, exits, shade_scalar);
+    }
 }
 
 /// Lanes of one group: a ray (its sample and state) or none.
