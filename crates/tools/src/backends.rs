@@ -14,6 +14,16 @@ pub const BACKENDS: [(&str, &str); 4] = [
 /// Tets per sample from which `auto` prefers `cpu-ray` to `cpu-pt` on a CPU node: projected
 /// tetrahedra pay a setup per tet and band, the ray walk only per fragment (measured in the
 /// bench: see BENCHMARKS.md, "Rendering rate").
+///
+/// The samples are the whole wall's, not the piece's footprint: the ray walk also pays per
+/// pixel of every tile the piece touches. Each rank's own render time under mpirun (the stats'
+/// `per_rank`), cpu-ray over cpu-pt, with (tets per footprint pixel, tets per wall sample):
+/// synthetic:60 at 800×800 on 1, 2 and 4 ranks (1.9–3.3, 0.45–1.7) 0.79–0.88×; its pieces
+/// on a 2×2 wall of 960×540 (1.2–2.4, 0.14–0.15) 1.3–1.5×, synthetic:100's there (5.7–6.9,
+/// 0.63–0.66) 0.64–0.72×; blunt fin on 1, 2, 4 ranks (0.5–4.4, 0.08–0.29) 1.15–1.7×; heated
+/// disk (0.09–0.25, < 0.07) 1.6–2.6×. No footprint threshold splits these (the 2×2 wall's
+/// synthetic:60 pieces lose at more tets per footprint pixel than its 4-rank 800×800 pieces
+/// win at); this rule picks the faster backend in every case.
 pub const RAY_TETS_PER_SAMPLE: f64 = 0.4;
 
 /// What `auto` picks on this machine for a piece of `tets` tets drawn on `samples` samples:

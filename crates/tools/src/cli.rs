@@ -10,7 +10,14 @@ use std::path::PathBuf;
     about = "Parallel unstructured volume rendering for display walls",
     long_about = "Renders tetrahedral meshes as translucent volumes with opaque surfaces on many MPI ranks \
                   and composites the pieces into the tiles of a display wall. Every subcommand runs as one \
-                  process or under `mpirun -np P` (all ranks get the same arguments)."
+                  process or under `mpirun -np P` (all ranks get the same arguments).",
+    after_long_help = "Environment:\n  \
+                       TESSERA_THREADS=auto|share|cores|N  worker threads per rank (auto: every core \
+                       while the host has no more ranks than cores, else one each)\n  \
+                       TESSERA_MPI_WAIT=auto|sleep|block   how a rank waits for MPI (sleep: gives its \
+                       core away; auto sleeps when a host's ranks run more threads than it has cores)\n  \
+                       TESSERA_MPI_SHM=off                 no shared-memory transport between ranks on \
+                       one host"
 )]
 pub struct Cli {
     #[command(subcommand)]

@@ -11,26 +11,97 @@ use comm::Communicator;
 #[error("{0}")]
 pub struct Collective(pub PhaseError);
 
+/// The environment variable that sets each rank's worker threads: `auto` (the default), a
+/// positive count, `share` (the host's cores divided among its ranks) or `cores` (every core,
+/// for every rank).
+pub const THREADS_ENV: &str = "TESSERA_THREADS";
+
+/// How many worker threads each rank runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Threads {
+    /// [`Threads::Cores`] while the host has at least as many cores as ranks, else
+    /// [`Threads::Share`] (one thread each: the ranks alone already fill the cores). Measured
+    /// on this 2-core machine with whole frames under mpirun: at P = 2 every core per rank
+    /// took no longer frames and less CPU time than one thread each (heated disk median
+    /// frames 0.12–0.25 s against 0.14–0.29 s, task-clock 1.3–1.4 s against 1.5–1.7 s per
+    /// run); at P = 4 two threads per rank gained nothing over one.
+    Auto,
+    /// The host's cores divided among its ranks, at least one each.
+    Share,
+    /// One thread per core in every rank: a rank that still renders uses the cores of the
+    /// ranks that finished (their MPI waits sleep instead of spinning).
+    Cores,
+    /// Exactly this many.
+    Count(usize),
+}
+
+impl Threads {
+    /// Parse a [`THREADS_ENV`] value.
+    pub fn parse(s: &str) -> Result<Threads> {
+        match s.trim() {
+            "auto" => Ok(Threads::Auto),
+            "share" => Ok(Threads::Share),
+            "cores" => Ok(Threads::Cores),
+            n => match n.parse::<usize>() {
+                Ok(n) if n > 0 => Ok(Threads::Count(n)),
+                _ => anyhow::bail!(
+                    "{THREADS_ENV} must be `auto`, `share`, `cores` or a positive thread count, got {s:?}"
+                ),
+            },
+        }
+    }
+
+    /// [`THREADS_ENV`]'s choice, [`Threads::Auto`] when it is not set.
+    pub fn from_env() -> Result<Threads> {
+        match std::env::var(THREADS_ENV) {
+            Ok(v) => Threads::parse(&v),
+            Err(_) => Ok(Threads::Auto),
+        }
+    }
+
+    /// Threads for one of `local_ranks` ranks on a host of `cores` cores.
+    pub fn per_rank(self, local_ranks: usize, cores: usize) -> usize {
+        match self {
+            Threads::Auto if local_ranks <= cores => cores.max(1),
+            Threads::Auto | Threads::Share => (cores / local_ranks.max(1)).max(1),
+            Threads::Cores => cores.max(1),
+            Threads::Count(n) => n,
+        }
+    }
+}
+
 /// Initialise MPI (a singleton without mpirun) and make a panic abort the whole job. Each
-/// rank's thread pool gets its share of the host's cores (cores / ranks on this host), so
-/// several ranks on one node do not oversubscribe it.
+/// rank's thread pool gets [`Threads::from_env`]'s size. When the ranks of this host run more
+/// threads in all than it has cores, MPI waits sleep (comm's `TESSERA_MPI_WAIT=sleep`, unless
+/// that is set) so that a waiting rank leaves its core to one still rendering.
 pub fn start_mpi() -> Result<MpiComm> {
+    // A bad setting is reported once, collectively, after MPI started; every rank stops.
+    let threads = Threads::from_env();
+    let local = crate::launch::env_local_size();
+    let cores = host_cores();
+    let per_rank = threads.as_ref().map_or(1, |t| t.per_rank(local, cores));
+    if local > 1
+        && local * per_rank > cores
+        && std::env::var_os(comm::mpi_comm::wait::WAIT_ENV).is_none()
+    {
+        // Before MPI starts, while this process has no other thread reading its environment.
+        std::env::set_var(comm::mpi_comm::wait::WAIT_ENV, "sleep");
+    }
     let comm = MpiComm::init().map_err(|e| anyhow::anyhow!("cannot start MPI: {e}"))?;
     comm::phase::install_panic_abort(comm.rank());
-    let threads = threads_per_rank(crate::launch::env_local_size());
+    phase(&comm, threads)?;
     // An already-built global pool (a second call in one process) keeps its size.
     let _ = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
+        .num_threads(per_rank)
         .build_global();
     Ok(comm)
 }
 
-/// This host's cores divided among its `local_ranks` ranks, at least one each.
-pub fn threads_per_rank(local_ranks: usize) -> usize {
-    let cores = std::thread::available_parallelism()
+/// The cores this process may use (its affinity mask).
+fn host_cores() -> usize {
+    std::thread::available_parallelism()
         .map(|n| n.get())
-        .unwrap_or(1);
-    (cores / local_ranks.max(1)).max(1)
+        .unwrap_or(1)
 }
 
 /// End a phase: every rank's `local` result is checked collectively; on any failure rank 0
@@ -48,4 +119,32 @@ pub fn phase<T, E: std::fmt::Display>(
         }
         Collective(e).into()
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn threads_per_rank_for_each_choice() {
+        let auto = Threads::parse("auto").unwrap();
+        assert_eq!(auto, Threads::Auto);
+        // 2 cores: every core for 1 or 2 ranks, one thread each beyond.
+        let per = |t: Threads, ranks| t.per_rank(ranks, 2);
+        assert_eq!([1, 2, 3, 4, 5].map(|n| per(auto, n)), [2, 2, 1, 1, 1]);
+        // 16 cores: the share rounds down, never below one.
+        assert_eq!(
+            [1, 3, 16, 40].map(|n| Threads::Share.per_rank(n, 16)),
+            [16, 5, 1, 1]
+        );
+        assert_eq!(Threads::parse(" cores ").unwrap().per_rank(4, 16), 16);
+        assert_eq!(Threads::parse("3").unwrap().per_rank(4, 16), 3);
+        for bad in ["0", "-1", "two", ""] {
+            let e = Threads::parse(bad).unwrap_err().to_string();
+            assert!(
+                e.contains(THREADS_ENV) && e.contains(&format!("{bad:?}")),
+                "{e}"
+            );
+        }
+    }
 }

@@ -16,4 +16,5 @@ pub mod progress;
 pub mod render;
 pub mod saved;
 pub mod scene_setup;
+pub mod stats;
 pub mod wall;

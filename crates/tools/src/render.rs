@@ -5,46 +5,13 @@ use crate::cli::{Mode, OnOff, RenderArgs, SiStrategy, Strategy};
 use crate::job::phase;
 use crate::output;
 use crate::scene_setup::{self as setup, ArraySpec};
+use crate::stats::{RankFrame, RankStats, Stats};
 use anyhow::{bail, Result};
 use comm::Communicator;
 use compositor::{ColorFormat, Contribution, Image, MultiTile, SingleImage, TileSpec};
 use geom::Rect;
-use serde::Serialize;
 use std::time::Instant;
 use wall_config::Wall;
-
-/// `tessera.stats/1`.
-#[derive(Serialize)]
-struct Stats {
-    schema: &'static str,
-    ranks: usize,
-    tets_in: u64,
-    tets_partitioned: u64,
-    partition_s: f64,
-    frames: Vec<FrameStats>,
-    median_frame_s: f64,
-    tets_per_s: f64,
-    backend: String,
-}
-
-#[derive(Serialize, Clone)]
-struct FrameStats {
-    render_s: f64,
-    composite_s: f64,
-    frame_s: f64,
-    /// The backend's stages, each the slowest rank's.
-    timings: renderer::RenderTimings,
-    bytes_sent: u64,
-    per_rank: Vec<RankStats>,
-}
-
-#[derive(Serialize, Clone, Copy)]
-struct RankStats {
-    rank: usize,
-    render_s: f64,
-    composite_s: f64,
-    bytes_sent: u64,
-}
 
 /// Parse `WxH`.
 fn parse_size(s: &str) -> Result<(u32, u32)> {
@@ -129,15 +96,6 @@ fn contribution(
     let image = Image::from_region(t.rect, &t.color, depth, fp, ColorFormat::Rgba32F)
         .map_err(anyhow::Error::msg)?;
     Ok(Some(Contribution { tile, image }))
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-    }
 }
 
 /// `tessera render MESH …` (and the demo, which calls it with its own arguments).
@@ -257,11 +215,16 @@ fn opaque_with_scalars(
 /// What one frame took on this rank.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct FrameTimes {
+    /// This rank's own rendering and the conversion of its tiles, before the agreement that
+    /// every rank rendered: the wait for slower ranks is not in it, so the ranks' figures show
+    /// the load balance.
     pub render_s: f64,
     /// The backend's own stages (sort, classify, raster, readback).
     pub stages: renderer::RenderTimings,
     pub composite_s: f64,
     pub bytes_sent: u64,
+    /// Pixels of this rank's screen footprint, over all tiles.
+    pub footprint_px: u64,
 }
 
 impl<'c> Session<'c> {
@@ -633,9 +596,15 @@ impl<'c> Session<'c> {
             self.scene.generation ^= COARSE_GENERATION;
         }
         let tiles = &tiles;
+        let mut footprint_px = 0;
         let rendered = result
             .map_err(anyhow::Error::from)
             .and_then(|(imgs, timings)| {
+                footprint_px = imgs
+                    .iter()
+                    .filter_map(|t| t.footprint.and_then(|f| f.intersect(&t.rect)))
+                    .map(|f| f.area().max(0) as u64)
+                    .sum();
                 let mine = imgs
                     .iter()
                     .zip(tiles)
@@ -643,9 +612,10 @@ impl<'c> Session<'c> {
                     .collect::<Result<Vec<_>>>()?;
                 Ok((mine, timings))
             });
+        // This rank's own work, before the ranks agree (the agreement waits for the slowest).
+        let render_s = rt.elapsed().as_secs_f64();
         let comm = self.comm;
         let (mine, stages) = phase(comm, rendered)?;
-        let render_s = rt.elapsed().as_secs_f64();
         let order = if cam.parallel {
             self.tree.view_order_parallel(cam.direction())
         } else {
@@ -674,6 +644,7 @@ impl<'c> Session<'c> {
                 stages,
                 composite_s: ct.elapsed().as_secs_f64(),
                 bytes_sent: cstats.bytes_sent,
+                footprint_px,
             },
         ))
     }
@@ -691,7 +662,7 @@ pub fn run_pipeline(
     let (rank, size) = (comm.rank(), comm.size());
     let mut session = Session::prepare(comm, mesh_arg, a, wall)?;
     let base_camera = session.base_camera();
-    let mut frames = Vec::with_capacity(a.frames);
+    let mut rows = Vec::with_capacity(a.frames);
     let mut last: Vec<compositor::TileOutput> = Vec::new();
     for f in 0..a.frames {
         let frame_t = Instant::now();
@@ -699,38 +670,18 @@ pub fn run_pipeline(
         cam.azimuth(360.0 * f as f64 / a.frames as f64);
         let (outs, t) = session.frame(&cam)?;
         let frame_s = frame_t.elapsed().as_secs_f64();
-        let st = t.stages;
-        let mut maxes = [
-            t.render_s,
-            t.composite_s,
-            frame_s,
-            st.sort_s,
-            st.classify_s,
-            st.raster_s,
-            st.readback_s,
-        ];
-        comm.allreduce_f64(&mut maxes, comm::ReduceOp::Max)?;
-        let mut bytes = [t.bytes_sent];
-        comm.allreduce_u64(&mut bytes, comm::ReduceOp::Sum)?;
-        let mine_stats = RankStats {
+        let row = RankStats {
             rank,
             render_s: t.render_s,
             composite_s: t.composite_s,
             bytes_sent: t.bytes_sent,
+            tets: session.scene.piece.tets.len() as u64,
+            footprint_px: t.footprint_px,
         };
-        let per_rank = gather_rank_stats(comm, mine_stats)?;
-        frames.push(FrameStats {
-            render_s: maxes[0],
-            composite_s: maxes[1],
-            frame_s: maxes[2],
-            timings: renderer::RenderTimings {
-                sort_s: maxes[3],
-                classify_s: maxes[4],
-                raster_s: maxes[5],
-                readback_s: maxes[6],
-            },
-            bytes_sent: bytes[0],
-            per_rank,
+        rows.push(RankFrame {
+            row,
+            stages: t.stages,
+            frame_s,
         });
         last = outs;
     }
@@ -741,6 +692,7 @@ pub fn run_pipeline(
         session.partition_s,
     );
     let backend_name = session.backend.name().to_string();
+    let frames = crate::stats::frames(comm, &rows)?;
 
     let mut stitched = None;
     if a.out.is_some() || collect_wall {
@@ -748,7 +700,7 @@ pub fn run_pipeline(
         stitched = phase(comm, written)?;
     }
     let mut frame_times: Vec<f64> = frames.iter().map(|f| f.frame_s).collect();
-    let median_frame_s = median(&mut frame_times);
+    let median_frame_s = crate::stats::median(&mut frame_times);
     let stats = Stats {
         schema: "tessera.stats/1",
         ranks: size,
@@ -785,30 +737,6 @@ pub fn run_pipeline(
         tets_in: stats.tets_in,
         tets_partitioned: stats.tets_partitioned,
     })
-}
-
-fn gather_rank_stats(comm: &dyn Communicator, s: RankStats) -> Result<Vec<RankStats>> {
-    let bytes = [
-        s.render_s.to_le_bytes(),
-        s.composite_s.to_le_bytes(),
-        s.bytes_sent.to_le_bytes(),
-    ]
-    .concat();
-    let all = comm.gather(0, &bytes)?.unwrap_or_default();
-    Ok(all
-        .iter()
-        .enumerate()
-        .filter(|(_, b)| b.len() == 24)
-        .map(|(r, b)| {
-            let f = |i: usize| <[u8; 8]>::try_from(&b[i * 8..i * 8 + 8]).unwrap_or([0; 8]);
-            RankStats {
-                rank: r,
-                render_s: f64::from_le_bytes(f(0)),
-                composite_s: f64::from_le_bytes(f(1)),
-                bytes_sent: u64::from_le_bytes(f(2)),
-            }
-        })
-        .collect())
 }
 
 /// Display ranks write their tile; rank 0 gathers every tile, stitches the wall, writes it
