@@ -213,6 +213,104 @@ pub(crate) fn assemble(
     (out.color, out.depth)
 }
 
+/// A range `lo..hi` of a dense tile (row-major RGBA32F, over mode) and its layers, front to
+/// back; `None` stands for the pixels the tile holds there already (the display rank's own
+/// input, blended in place). No layers: background only. Several layers must each be full
+/// over the range (every pixel active); a single one may be sparse.
+pub(crate) struct DenseRange<'a> {
+    pub(crate) lo: usize,
+    pub(crate) hi: usize,
+    pub(crate) layers: Vec<Option<&'a View<'a>>>,
+}
+
+impl DenseRange<'_> {
+    /// Whether [`write_dense`] can write the range into a tile of `n` pixels.
+    pub(crate) fn fits(&self, n: usize) -> bool {
+        let len = self.hi.saturating_sub(self.lo);
+        let full = |v: &View<'_>| v.len == len && v.color.len() == len && v.is_full(false);
+        self.lo <= self.hi
+            && self.hi <= n
+            && match self.layers[..] {
+                [Some(v)] => v.len == len,
+                _ => self.layers.iter().flatten().all(|v| full(v)),
+            }
+    }
+}
+
+/// Write range `r`'s final pixels into `tile` (row-major, premultiplied RGBA32F) in place:
+/// the blend of its layers over the background `bg`, each pixel read and written once (the
+/// blend goes straight into the final tile). A range that does not [`DenseRange::fits`] is
+/// left alone.
+pub(crate) fn write_dense(tile: &mut [[f32; 4]], r: &DenseRange<'_>, bg: [f32; 4]) {
+    if !r.fits(tile.len()) {
+        return;
+    }
+    let out = &mut tile[r.lo..r.hi];
+    let clear = bg.iter().all(|v| v.to_bits() == 0);
+    let bgs = [bg; OVER_CHUNK];
+    // Pixels over the background, in place.
+    let put = |out: &mut [[f32; 4]], px: &[[f32; 4]]| {
+        if clear {
+            out.copy_from_slice(px);
+        } else {
+            for (o, p) in out.chunks_mut(OVER_CHUNK).zip(px.chunks(OVER_CHUNK)) {
+                over_chunk(p, &bgs[..p.len()], o);
+            }
+        }
+    };
+    match r.layers[..] {
+        [] => out.fill(bg),
+        [Some(v)] if !v.is_full(false) => {
+            let mut at = 0usize;
+            v.for_each_run(|off, c, _| {
+                out[at..off].fill(bg);
+                put(&mut out[off..off + c.len()], c);
+                at = off + c.len();
+            });
+            out[at..].fill(bg);
+        }
+        _ => {
+            let mut acc = [[0.0f32; 4]; OVER_CHUNK];
+            let mut tmp = [[0.0f32; 4]; OVER_CHUNK];
+            for (ci, out) in out.chunks_mut(OVER_CHUNK).enumerate() {
+                let (k, m) = (ci * OVER_CHUNK, out.len());
+                // The blend so far in `a`; `b` takes the next.
+                let (mut a, mut b) = (&mut acc[..m], &mut tmp[..m]);
+                for (i, l) in r.layers.iter().enumerate() {
+                    let px: &[[f32; 4]] = match l {
+                        Some(v) => &v.color[k..k + m],
+                        None => out,
+                    };
+                    if i == 0 {
+                        a.copy_from_slice(px);
+                    } else {
+                        over_chunk(a, px, b);
+                        std::mem::swap(&mut a, &mut b);
+                    }
+                }
+                put(out, a);
+            }
+        }
+    }
+}
+
+/// Fill the pixels of `tile` outside every range of `covered` with the background `bg`.
+pub(crate) fn fill_uncovered(tile: &mut [[f32; 4]], covered: &[(usize, usize)], bg: [f32; 4]) {
+    let mut order: Vec<(usize, usize)> = covered.iter().copied().filter(|r| r.0 < r.1).collect();
+    order.sort_unstable();
+    let n = tile.len();
+    let mut at = 0usize;
+    for (lo, hi) in order {
+        if lo > at {
+            tile[at.min(n)..lo.min(n)].fill(bg);
+        }
+        at = at.max(hi);
+    }
+    if at < n {
+        tile[at..].fill(bg);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -270,5 +368,85 @@ mod tests {
         let (c8, d8) = assemble(&layout, &[], bg, ColorFormat::Rgba8, false);
         assert_eq!(c8, [0u8, 0, 255, 255].repeat(15));
         assert!(d8.is_none());
+    }
+
+    #[test]
+    fn dense_ranges_blend_in_place_over_the_background() {
+        // 200 pixels: 0..70 the tile's own pixels between two layers, 70..150 one layer,
+        // 150..170 background only, 170..200 in no range (background).
+        let px = |i: usize, s: f32| {
+            let a = ((i * 7) % 11 + 1) as f32 / 16.0 * s;
+            [a * 0.5, a * 0.25, a * 0.75, a]
+        };
+        let front: Vec<[f32; 4]> = (0..70).map(|i| px(i, 0.5)).collect();
+        let back: Vec<[f32; 4]> = (0..70).map(|i| px(i + 3, 0.9)).collect();
+        let other: Vec<[f32; 4]> = (70..150).map(|i| px(i, 0.7)).collect();
+        let (fv, bv, ov) = (View::full(&front), View::full(&back), View::full(&other));
+        let bg = [0.1, 0.2, 0.3, 1.0];
+        let own: Vec<[f32; 4]> = (0..200).map(|i| px(i + 5, 0.8)).collect();
+        let mut tile = own.clone();
+        let ranges = [
+            DenseRange {
+                lo: 70,
+                hi: 150,
+                layers: vec![Some(&ov)],
+            },
+            DenseRange {
+                lo: 0,
+                hi: 70,
+                layers: vec![Some(&fv), None, Some(&bv)],
+            },
+            DenseRange {
+                lo: 150,
+                hi: 170,
+                layers: vec![],
+            },
+        ];
+        for r in &ranges {
+            write_dense(&mut tile, r, bg);
+        }
+        fill_uncovered(&mut tile, &[(0, 70), (70, 150), (150, 170)], bg);
+        for (i, got) in tile.iter().enumerate() {
+            let want = match i {
+                0..70 => over(over(over(front[i], own[i]), back[i]), bg),
+                70..150 => over(other[i - 70], bg),
+                _ => bg,
+            };
+            assert_eq!(*got, want, "pixel {i}");
+        }
+        // Over a transparent background the blend is written as it is.
+        let mut tile = own.clone();
+        write_dense(&mut tile, &ranges[1], [0.0; 4]);
+        assert_eq!(tile[3], over(over(front[3], own[3]), back[3]));
+        assert_eq!(tile[100], own[100]);
+        // A sparse single layer: its active pixels over the background, the rest background.
+        let mut b = Builder::new(false);
+        b.skip(3);
+        b.push_one([0.25, 0.0, 0.0, 0.5], 0.0);
+        b.skip(6);
+        let sparse = b.finish();
+        let sv = sparse.view();
+        let mut tile = own.clone();
+        let r = DenseRange {
+            lo: 10,
+            hi: 20,
+            layers: vec![Some(&sv)],
+        };
+        write_dense(&mut tile, &r, bg);
+        for (i, got) in tile.iter().enumerate() {
+            let want = match i {
+                13 => over([0.25, 0.0, 0.0, 0.5], bg),
+                10..20 => bg,
+                _ => own[i],
+            };
+            assert_eq!(*got, want, "pixel {i}");
+        }
+        // A range longer than its layer is left alone.
+        let bad = DenseRange {
+            lo: 0,
+            hi: 11,
+            layers: vec![Some(&sv)],
+        };
+        assert!(!bad.fits(200));
     }
 }

@@ -123,7 +123,8 @@ pub fn run_case(
     run_workload(comm, opts, &work)
 }
 
-/// [`run_case`] for any [`Workload`] (collective).
+/// [`run_case`] for any [`Workload`] (collective). Each frame starts after a barrier, so its
+/// time is the compositing's own, not the ranks' skew in preparing their input.
 pub fn run_workload(
     comm: &dyn Communicator,
     opts: &Options,
@@ -147,6 +148,9 @@ pub fn run_workload(
             tile: 0,
             image: img.clone(),
         }];
+        // Every rank starts the frame together: the time is the compositing's own, not the
+        // skew of the ranks' copying of their input (a fresh allocation's page faults).
+        comm.barrier()?;
         let (_, stats) = composite(comm, &tiles, mine, opts)?;
         out.push(summarize(comm, &stats)?);
     }

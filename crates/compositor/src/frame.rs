@@ -1,8 +1,8 @@
 //! One frame: validate and exchange footprints (one allgather), plan every tile, gather each
 //! member's chunk, run the single-image schedule, collect at display ranks, agree on errors.
 
-use crate::assemble::{assemble, Segment};
-use crate::image::Image;
+use crate::finish::{assembled, own_final, own_in_place, rest_in_place, tile_pixels, Held};
+use crate::image::{ColorFormat, Image};
 use crate::layout::{all_active, Footprint, Layout};
 use crate::net::Net;
 use crate::plan::{plan_tiles, Contributors, TilePlan};
@@ -268,6 +268,9 @@ fn run_frame(
         geo.insert(t, (layout, fps));
     }
     let tag = |t: usize| TAG_BASE + (t as u32) * 256;
+    // Whether tile t's final pixels may be blended into the display rank's own input image.
+    let z = net.z;
+    let in_place = |t: usize| dense[t] && !z && opts.format == ColorFormat::Rgba32F;
 
     // Phase 1: my images to the members whose chunks hold them (read in place when dense).
     let mut kept: HashMap<usize, View<'_>> = HashMap::new();
@@ -315,14 +318,15 @@ fn run_frame(
         let start = net
             .blend_all(imgs, op)
             .unwrap_or_else(|| Sparse::empty(n, net.z).into());
+        let d = tiles[t].display_rank;
         let group = Group {
             fps,
             w: layout.w,
             n,
             op,
             tag: tag(t),
+            keep: d == me && in_place(t),
         };
-        let d = tiles[t].display_rank;
         let team = (&plan.members[..], &plan.chunks[..], j);
         let collect = (d != me).then_some((d, tag(t) + TAG_COLLECT));
         let piece = group
@@ -331,7 +335,8 @@ fn run_frame(
         if let Some(pc) = piece {
             if group.touches(&plan.chunks, pc.lo, pc.hi) {
                 if d == me {
-                    finals.insert(t, pc.owned());
+                    let input = mine.iter().find(|x| x.0 == t).map(|x| &x.1);
+                    finals.insert(t, own_final(pc, input, n));
                 } else {
                     net.send(d, tag(t) + TAG_COLLECT, &pc.img)?;
                 }
@@ -339,10 +344,16 @@ fn run_frame(
         }
     }
 
-    // The images' pages are mapped: they carry the final tiles.
+    // The images' pages are mapped: they carry the final tiles (a dense tile's in place).
     drop(kept);
-    mine.into_iter()
-        .for_each(|(_, img)| pool::give_bytes(img.color));
+    let mut inputs: HashMap<usize, Image> = HashMap::new();
+    for (t, img) in mine {
+        if tiles[t].display_rank == me && in_place(t) && img.format == ColorFormat::Rgba32F {
+            inputs.insert(t, img);
+        } else {
+            pool::give_bytes(img.color);
+        }
+    }
 
     // Phase 3: collect my display tiles.
     let mut out = Vec::new();
@@ -355,7 +366,7 @@ fn run_frame(
         let n = layout.pixels();
         let bg = opts.background;
         let mut ranges: Vec<((usize, usize), Held)> = Vec::new();
-        let mut mine: Option<View<'static>> = None;
+        let mut mine: Option<Piece<'static>> = None;
         let mut recvs = Vec::new();
         if let Some(plan) = &plans[t] {
             let group = Group {
@@ -364,6 +375,7 @@ fn run_frame(
                 n,
                 op,
                 tag: tag(t),
+                keep: false,
             };
             let pieces = plan.schedule.final_pieces(plan.members.len(), n);
             for (i, (lo, hi)) in pieces
@@ -375,7 +387,7 @@ fn run_frame(
                 let src = if !group.touches(&plan.chunks, lo, hi) {
                     Held::Empty
                 } else if plan.members[i] == me {
-                    mine = finals.remove(&t).map(|pc| pc.img);
+                    mine = finals.remove(&t);
                     Held::Mine
                 } else {
                     recvs.push((plan.members[i], tag(t) + TAG_COLLECT, hi - lo));
@@ -384,25 +396,38 @@ fn run_frame(
                 ranges.push(((lo, hi), src));
             }
         }
-        let bufs = net.exchange(&[], &recvs)?;
-        let got = net.decode_all(&bufs, &recvs);
-        let t0 = Instant::now();
-        let own = mine.as_ref().map(View::reborrow);
-        let segs: Vec<Segment<'_>> = ranges
-            .iter()
-            .map(|&((lo, hi), src)| Segment {
-                lo,
-                hi,
-                img: match src {
-                    Held::Mine => own.as_ref(),
-                    Held::Received(k) => got.get(k),
-                    Held::Empty => None,
-                },
-            })
-            .collect();
         // Each pixel written once, the background applied once under everything.
-        let (color, depth) = assemble(layout, &segs, bg, opts.format, net.z);
-        net.stats.blend_s += t0.elapsed().as_secs_f64();
+        let mut input = inputs.remove(&t);
+        let dense = !net.z
+            && opts.format == ColorFormat::Rgba32F
+            && input.as_mut().is_some_and(|i| tile_pixels(i, n).is_some());
+        let (color, depth) = match input {
+            Some(mut img) if dense => {
+                // This rank's own piece first, while the other members still blend theirs.
+                let t0 = Instant::now();
+                if let Some(tile) = tile_pixels(&mut img, n) {
+                    own_in_place(net, tile, &ranges, mine.as_ref(), bg);
+                }
+                net.stats.blend_s += t0.elapsed().as_secs_f64();
+                let bufs = net.exchange(&[], &recvs)?;
+                let got = net.decode_all(&bufs, &recvs);
+                let t0 = Instant::now();
+                if let Some(tile) = tile_pixels(&mut img, n) {
+                    rest_in_place(tile, &ranges, &got, bg);
+                }
+                net.stats.blend_s += t0.elapsed().as_secs_f64();
+                (img.color, None)
+            }
+            input => {
+                let bufs = net.exchange(&[], &recvs)?;
+                let got = net.decode_all(&bufs, &recvs);
+                let t0 = Instant::now();
+                let own = mine;
+                let r = assembled(net, layout, &ranges, &got, own, input, bg, opts.format);
+                net.stats.blend_s += t0.elapsed().as_secs_f64();
+                r
+            }
+        };
         let image = Image {
             rect: spec.rect,
             format: opts.format,
@@ -412,15 +437,4 @@ fn run_frame(
         out.push(TileOutput { id: spec.id, image });
     }
     Ok(out)
-}
-
-/// Where the display rank finds a final piece.
-#[derive(Clone, Copy)]
-enum Held {
-    /// Known empty (no contributor touches its range).
-    Empty,
-    /// This rank composited it.
-    Mine,
-    /// The `k`-th receive.
-    Received(usize),
 }

@@ -13,7 +13,9 @@
 //! the shared segment for a same-host peer); a radix-k member's last blend of full pieces is
 //! written straight into its message to the display rank; received RGBA32F messages are
 //! blended in place (no decoding copy); the display rank writes each pixel of the final tile
-//! once, background included.
+//! once, background included. On a dense over-mode RGBA32F tile the display rank's own input
+//! image becomes the final tile: its last radix-k round is blended straight into it, in place
+//! (no image in between), before it waits for the other members' pieces.
 //!
 //! Conventions: colours are premultiplied; over is `C = C_front + (1 − α_front)·C_back`. In
 //! over mode a pixel is inactive when its alpha is 0; in z mode when its depth is not nearer
@@ -24,6 +26,7 @@ mod assemble;
 pub mod bench;
 pub mod check;
 mod cull;
+mod finish;
 mod frame;
 mod image;
 pub mod kernels;

@@ -183,6 +183,18 @@ impl<'a> Net<'a> {
             .collect()
     }
 
+    /// [`Net::decode_all`] for messages decoded (and counted) once already.
+    pub(crate) fn decode_again<'b>(&mut self, bufs: &'b Messages, recvs: &[Recv]) -> Vec<View<'b>> {
+        let stats = self.stats;
+        let views = self.decode_all(bufs, recvs);
+        let compress_s = self.stats.compress_s;
+        self.stats = FrameStats {
+            compress_s,
+            ..stats
+        };
+        views
+    }
+
     /// Receive one image from each of `recvs` and blend each behind `front`, in order.
     pub(crate) fn receive_behind<'f>(
         &mut self,

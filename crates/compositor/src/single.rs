@@ -3,7 +3,7 @@
 //! empty (from everyone's footprints), so empty pieces are never sent.
 
 use crate::layout::Footprint;
-use crate::net::Net;
+use crate::net::{Messages, Net, Recv};
 use crate::plan::{floor_log2, part, radix_piece, telescope_parts, Schedule};
 use crate::sparse::{Op, Sparse, View};
 use crate::CompositeError;
@@ -21,6 +21,9 @@ pub(crate) struct Group<'a> {
     pub(crate) n: usize,
     pub(crate) op: Op,
     pub(crate) tag: u32,
+    /// This member displays the tile: a last radix-k round of full over-mode layers is left
+    /// unblended ([`Pending`]), to be blended straight into the final tile.
+    pub(crate) keep: bool,
 }
 
 /// The members running one schedule, as seen from member `me`: their global ranks and the
@@ -40,6 +43,32 @@ pub(crate) struct Piece<'a> {
     pub(crate) img: View<'a>,
     /// Already sent to the display rank (blended straight into the message); `img` is empty.
     pub(crate) sent: bool,
+    /// The last round's layers, not yet blended (see [`Group::keep`]); `img` is empty.
+    pub(crate) pending: Option<Box<Pending<'a>>>,
+}
+
+/// The display rank's last radix-k round, left unblended: layer `own` (front to back) is
+/// pixels `lo - base_lo..hi - base_lo` of `base` (`None`: the display rank's own input image,
+/// whose pixels are then blended in place), the others the messages `msgs` (received for
+/// `recvs`), message k being layer `slot_of[k]`. Every layer is full over the range.
+pub(crate) struct Pending<'a> {
+    pub(crate) base: Option<View<'a>>,
+    pub(crate) base_lo: usize,
+    pub(crate) own: usize,
+    pub(crate) msgs: Messages,
+    pub(crate) recvs: Vec<Recv>,
+    pub(crate) slot_of: Vec<usize>,
+}
+
+/// What a round leaves its member with.
+enum Step {
+    /// The blend of the round's layers.
+    Blended(View<'static>),
+    /// Blended straight into the message to the display rank.
+    Sent,
+    /// Left unblended for the display rank's final tile: the messages, their receives and
+    /// their layers.
+    Kept(Messages, Vec<Recv>, Vec<usize>),
 }
 
 impl Piece<'_> {
@@ -50,6 +79,16 @@ impl Piece<'_> {
             hi: self.hi,
             img: self.img.owned(),
             sent: self.sent,
+            pending: self.pending.map(|p| {
+                Box::new(Pending {
+                    base: p.base.map(View::owned),
+                    base_lo: p.base_lo,
+                    own: p.own,
+                    msgs: p.msgs,
+                    recvs: p.recvs,
+                    slot_of: p.slot_of,
+                })
+            }),
         }
     }
 }
@@ -89,27 +128,34 @@ impl Group<'_> {
             hi: self.n,
             img,
             sent: false,
+            pending: None,
         };
         let (ranks, srcs, me) = team;
         let team = Team { ranks, srcs, me };
         match schedule {
-            Schedule::Radix(f) => self.radix(net, team, whole, f, collect).map(Some),
+            Schedule::Radix(f) => self
+                .radix(net, team, whole, f, (collect, self.keep))
+                .map(Some),
             Schedule::Telescope => self.telescope(net, team, whole, collect),
             Schedule::Fold => self.fold(net, team, whole, collect),
             Schedule::Tree => self.tree(net, team, whole),
         }
     }
 
-    /// Radix-k rounds `factors` over the team, starting from the whole tile.
+    /// Radix-k rounds `factors` over the team, starting from the whole tile. `ends`: how the
+    /// last round may end when it is the schedule's last: blended straight into the message
+    /// to the display rank (`Some((rank, tag))`), or, with `true`, left pending for this
+    /// member's own final tile ([`Group::keep`]).
     fn radix<'i>(
         &self,
         net: &mut Net<'_>,
         team: Team<'_>,
         start: Piece<'i>,
         factors: &[usize],
-        collect: Option<(usize, u32)>,
+        ends: (Option<(usize, u32)>, bool),
     ) -> Result<Piece<'i>, CompositeError> {
         let Team { ranks, srcs, me } = team;
+        let (collect, keep) = ends;
         let mut cur = start;
         let (mut q, mut k, mut stride) = (0usize, 1usize, 1usize);
         for (r, &f) in factors.iter().enumerate() {
@@ -122,54 +168,82 @@ impl Group<'_> {
             let block = |i: usize| &srcs[(i / stride) * stride..((i / stride) + 1) * stride];
             let mine = block(me);
             let len = ranges[d].1 - ranges[d].0;
-            let img = {
-                let whole = cur.img.reborrow();
-                // The pieces borrow `cur`'s pixels: nothing is copied before encoding.
-                let mut pieces: Vec<Option<View<'_>>> =
-                    whole.split(&cuts).into_iter().map(Some).collect();
-                let mut sends = Vec::new();
-                let mut recvs = Vec::new();
-                let mut slot_of = Vec::new();
-                for j in (0..f).filter(|&j| j != d) {
-                    let other = base + j * stride;
-                    if self.touches(mine, ranges[j].0, ranges[j].1) {
-                        if let Some(p) = &pieces[j] {
-                            sends.push((ranks[other], tag, p));
+            let last = r + 1 == factors.len();
+            let step =
+                {
+                    let whole = cur.img.reborrow();
+                    // The pieces borrow `cur`'s pixels: nothing is copied before encoding.
+                    let mut pieces: Vec<Option<View<'_>>> =
+                        whole.split(&cuts).into_iter().map(Some).collect();
+                    let mut sends = Vec::new();
+                    let mut recvs = Vec::new();
+                    let mut slot_of = Vec::new();
+                    for j in (0..f).filter(|&j| j != d) {
+                        let other = base + j * stride;
+                        if self.touches(mine, ranges[j].0, ranges[j].1) {
+                            if let Some(p) = &pieces[j] {
+                                sends.push((ranks[other], tag, p));
+                            }
+                        }
+                        if self.touches(block(other), ranges[d].0, ranges[d].1) {
+                            recvs.push((ranks[other], tag, len));
+                            slot_of.push(j);
                         }
                     }
-                    if self.touches(block(other), ranges[d].0, ranges[d].1) {
-                        recvs.push((ranks[other], tag, len));
-                        slot_of.push(j);
+                    let bufs = net.exchange(&sends, &recvs)?;
+                    let got = net.decode_all(&bufs, &recvs);
+                    let mut slots: Vec<Option<View<'_>>> = (0..f).map(|_| None).collect();
+                    slots[d] = pieces[d].take();
+                    for (img, &j) in got.into_iter().zip(&slot_of) {
+                        slots[j] = Some(img);
                     }
-                }
-                let bufs = net.exchange(&sends, &recvs)?;
-                let got = net.decode_all(&bufs, &recvs);
-                let mut slots: Vec<Option<View<'_>>> = (0..f).map(|_| None).collect();
-                slots[d] = pieces[d].take();
-                for (img, &j) in got.into_iter().zip(&slot_of) {
-                    slots[j] = Some(img);
-                }
-                let last = r + 1 == factors.len();
-                if let Some((dest, ctag)) = collect.filter(|_| last) {
                     let layers: Vec<&View<'_>> = slots.iter().flatten().collect();
-                    if net.send_blended(dest, ctag, &layers, self.op)? {
-                        return Ok(Piece {
-                            lo: ranges[d].0,
-                            hi: ranges[d].1,
-                            img: Sparse::empty(0, false).into(),
-                            sent: true,
-                        });
+                    let full = layers.iter().all(|v| v.len == len && v.is_full(false));
+                    let sent = match collect.filter(|_| last) {
+                        Some((dest, ctag)) => net.send_blended(dest, ctag, &layers, self.op)?,
+                        None => false,
+                    };
+                    if sent {
+                        Step::Sent
+                    } else if last && keep && self.op == Op::Over && full && slots[d].is_some() {
+                        drop(layers);
+                        drop(slots);
+                        Step::Kept(bufs, recvs, slot_of)
+                    } else {
+                        Step::Blended(net.blend_all(slots, self.op).map_or_else(
+                            || Sparse::empty(len, self.op == Op::Z).into(),
+                            View::owned,
+                        ))
                     }
-                }
-                net.blend_all(slots, self.op)
-                    .map(View::owned)
-                    .unwrap_or_else(|| Sparse::empty(len, self.op == Op::Z).into())
+                };
+            let (lo, hi) = ranges[d];
+            let done = |pending: Option<Box<Pending<'i>>>| Piece {
+                lo,
+                hi,
+                img: Sparse::empty(0, false).into(),
+                sent: pending.is_none(),
+                pending,
             };
-            cur = Piece {
-                lo: ranges[d].0,
-                hi: ranges[d].1,
-                img,
-                sent: false,
+            cur = match step {
+                Step::Sent => return Ok(done(None)),
+                Step::Kept(msgs, recvs, slot_of) => {
+                    let pending = Pending {
+                        base_lo: cur.lo,
+                        base: Some(cur.img),
+                        own: d,
+                        msgs,
+                        recvs,
+                        slot_of,
+                    };
+                    return Ok(done(Some(Box::new(pending))));
+                }
+                Step::Blended(img) => Piece {
+                    lo,
+                    hi,
+                    img,
+                    sent: false,
+                    pending: None,
+                },
             };
             q = q * f + d;
             k *= f;
@@ -239,7 +313,8 @@ impl Group<'_> {
         };
         // One part (a power of two): its binary swap's last round is the schedule's last.
         let last = collect.filter(|_| sizes.len() == 1);
-        let mut cur = self.radix(net, part_team, whole, &fac(size), last)?;
+        let keep = self.keep && sizes.len() == 1;
+        let mut cur = self.radix(net, part_team, whole, &fac(size), (last, keep))?;
         for i in (1..sizes.len()).rev() {
             if pi != i && pi != i - 1 {
                 continue;
@@ -317,7 +392,8 @@ impl Group<'_> {
             srcs: &ksrcs,
             me: kept.iter().position(|&i| i == me).unwrap_or(0),
         };
-        self.radix(net, kept_team, whole, &vec![2; floor_log2(p2)], collect)
+        let ends = (collect, self.keep);
+        self.radix(net, kept_team, whole, &vec![2; floor_log2(p2)], ends)
             .map(Some)
     }
 

@@ -188,6 +188,17 @@ impl<'a> View<'a> {
         }
     }
 
+    /// A full image (every pixel active, no depth) of the pixels `color`, borrowed.
+    pub(crate) fn full(color: &[[f32; 4]]) -> View<'_> {
+        let n = color.len();
+        View {
+            len: n,
+            runs: Cow::Owned(if n > 0 { vec![[0, n as u32]] } else { vec![] }),
+            color: Cow::Borrowed(color),
+            depth: None,
+        }
+    }
+
     /// This image, borrowed again (nothing copied).
     pub(crate) fn reborrow(&self) -> View<'_> {
         View {

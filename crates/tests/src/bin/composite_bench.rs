@@ -3,9 +3,10 @@
 //!
 //! `mpirun -np P composite_bench W H SHARE[,SHARE...] FRAMES [LZ4[,LZ4] [STRATEGY[,STRATEGY]]]`
 //! (LZ4: 0 or 1, lz4 on the wire off or on; default 0; STRATEGY: names among direct, bswap,
-//! bswap-fold, radixk, tree; default all), on `compositor::bench::noisy_image`s. Each line holds the timed frames' composite times (the
-//! first frame, a warm-up, is left out), the slowest rank's blend and compress times, the
-//! bytes sent per frame summed over ranks, the byte bounds for a dense tile, the copy
+//! bswap-fold, radixk, tree; default all), on `compositor::bench::noisy_image`s. Each line
+//! holds the timed frames' composite times (the first frame, a warm-up, is left out; every
+//! frame starts on all ranks at once, after a barrier), the slowest rank's blend and compress
+//! times, the bytes sent per frame summed over ranks, the byte bounds for a dense tile, the copy
 //! bandwidth of one rank alone and of all ranks at once, and the time bound
 //! ([`compositor::bench::time_bound_s`]) from the latter; beside them, to show what the time is
 //! made of, the slowest rank's time in the communicator, the rate of one half-tile message
