@@ -9,6 +9,7 @@
 //! positive side owns the samples where it is zero. (Floating-point rounding is monotone, so
 //! the edge function is monotone along a row and the boundary sample is found by stepping.)
 
+use super::table::floor_i;
 use super::tet::Vert;
 
 /// Projected faces thinner than this (grid units, the height of the projected triangle over
@@ -22,6 +23,8 @@ pub struct SilhouetteEdge {
     d: [f32; 2],
     /// +1: the tet lies where the edge function is positive (and owns its zeros); −1: negative.
     side: f32,
+    /// 1 / d.y (infinite for a horizontal edge): where the line crosses a row, roughly.
+    inv_dy: f32,
 }
 
 impl SilhouetteEdge {
@@ -56,7 +59,12 @@ impl SilhouetteEdge {
         if !(len > 0.0 && len.is_finite()) {
             return None;
         }
-        let e = SilhouetteEdge { a, d, side: 1.0 };
+        let e = SilhouetteEdge {
+            a,
+            d,
+            side: 1.0,
+            inv_dy: 1.0 / d[1],
+        };
         // Twice the projected area over the longest side (a to c: first and last in order).
         let height = e.value(f[1][0], f[1][1]).abs() / len;
         if height.is_nan() || height >= THIN {
@@ -100,37 +108,41 @@ impl SilhouetteEdge {
         if !rising && !falling {
             return inside(xs).then_some((xs, xe));
         }
-        // Where the line crosses the row, then step to the first sample that decides.
-        let guess = if self.d[1] != 0.0 {
-            let x = self.a[0] + self.d[0] * (y - self.a[1]) / self.d[1];
-            if x.is_finite() {
-                (x.floor() as i64).clamp(xs as i64 - 1, xe as i64 + 1) as i32
-            } else {
-                xs
-            }
+        // The span's ends decide the common cases (all in or all out) without a search.
+        let (first, last) = (inside(xs), inside(xe));
+        match (rising, first, last) {
+            (true, true, _) | (false, _, true) => return Some((xs, xe)),
+            (true, _, false) | (false, false, _) => return None,
+            _ => {}
+        }
+        // One end in, one out: step from where the line crosses the row (the reciprocal of
+        // d.y only places the start; the steps find the exact boundary).
+        let x = self.a[0] + self.d[0] * (y - self.a[1]) * self.inv_dy;
+        let guess = if x.is_finite() {
+            floor_i(x.clamp(xs as f32, xe as f32))
         } else {
             xs
         };
         if rising {
-            // Inside from some x on: find the first inside sample.
-            let mut k = guess.clamp(xs, xe);
-            while k > xs && inside(k - 1) {
+            // Inside from some x in xs + 1..=xe on: find the first inside sample.
+            let mut k = guess.clamp(xs + 1, xe);
+            while k > xs + 1 && inside(k - 1) {
                 k -= 1;
             }
-            while k <= xe && !inside(k) {
+            while k < xe && !inside(k) {
                 k += 1;
             }
-            (k <= xe).then_some((k, xe))
+            Some((k, xe))
         } else {
-            // Inside up to some x: find the last inside sample.
-            let mut k = guess.clamp(xs, xe);
-            while k < xe && inside(k + 1) {
+            // Inside up to some x in xs..xe: find the last inside sample.
+            let mut k = guess.clamp(xs, xe - 1);
+            while k < xe - 1 && inside(k + 1) {
                 k += 1;
             }
-            while k >= xs && !inside(k) {
+            while k > xs && !inside(k) {
                 k -= 1;
             }
-            (k >= xs).then_some((xs, k))
+            Some((xs, k))
         }
     }
 }
@@ -172,6 +184,46 @@ mod tests {
         }
         // An ordinary face is not an edge.
         assert!(SilhouetteEdge::of_face(&t1, 0).is_none());
+    }
+
+    /// On random edge-on faces, `clip_row` is exactly the samples of the span that `inside`
+    /// accepts (a brute-force scan), whichever ends of the span are in.
+    #[test]
+    fn clipped_rows_are_the_inside_samples() {
+        let mut next = super::super::frame::testing::uniform(3);
+        let (mut cut, mut whole, mut none) = (0, 0, 0);
+        for _ in 0..300 {
+            // A face on a random line through (cx, cy), the fourth vertex off it.
+            // (`next` is uniform in −½..½.)
+            let (cx, cy) = (20.0 + next() * 40.0, 20.0 + next() * 40.0);
+            let (dx, dy) = (next(), next());
+            let p = |t: f32| vert(cx + t * dx * 30.0, cy + t * dy * 30.0);
+            let apex = vert(cx + next() * 20.0, cy + next() * 20.0);
+            let t = [p(-1.0), p(0.3), p(1.0), apex];
+            let Some(e) = SilhouetteEdge::of_face(&t, 3) else {
+                continue;
+            };
+            for _ in 0..20 {
+                let y = (20.0 + next() * 60.0).round();
+                let xs = (20.0 + next() * 60.0) as i32;
+                let xe = xs + ((0.5 + next()) * 30.0) as i32;
+                let inside: Vec<i32> = (xs..=xe).filter(|&x| e.inside(x as f32, y)).collect();
+                let want = inside.first().zip(inside.last()).map(|(a, b)| (*a, *b));
+                if let Some((a, b)) = want {
+                    assert_eq!(inside.len() as i32, b - a + 1, "not one interval");
+                }
+                assert_eq!(e.clip_row(y, xs, xe), want, "row {y} span {xs}..={xe}");
+                match want {
+                    None => none += 1,
+                    Some(w) if w == (xs, xe) => whole += 1,
+                    Some(_) => cut += 1,
+                }
+            }
+        }
+        assert!(
+            cut > 200 && whole > 200 && none > 200,
+            "{cut} {whole} {none}"
+        );
     }
 
     #[test]

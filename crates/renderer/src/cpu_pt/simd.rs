@@ -10,9 +10,12 @@
 //! loads per lane and a transpose, cheaper here than gathers), the same exp polynomial — so
 //! the image is bit-for-bit the scalar one (a unit test checks it). Lanes of a constant and
 //! of a varying scalar share one table lookup (the base table for the first, the cumulative
-//! one for the second) and one exp. Segments the scalar code splits into pieces (large
-//! scalar change and optical depth over 0.3) are recomputed lane by lane with the scalar
-//! code.
+//! one for the second) and one exp; a vector with no constant lane (most of them on coarse
+//! meshes, whose segments cross many table cells) skips the constant lanes' blends. Segments
+//! the scalar code splits into pieces (large scalar change and optical depth over 0.3) are
+//! recomputed lane by lane with the scalar code. A vector holding one run of eight samples
+//! (most of them for tets covering many samples) loads and stores the band's planes whole,
+//! without lane masks.
 
 /// Whether this CPU runs the SIMD body.
 #[inline]
@@ -112,7 +115,11 @@ pub(crate) mod avx2 {
         let mut idx = [0u32; 8];
         // SAFETY: `idx` holds eight u32. (0 ≤ k < table.len(), so 4k fits.)
         unsafe { _mm256_storeu_si256(idx.as_mut_ptr().cast(), _mm256_slli_epi32::<2>(k)) };
-        let at = idx.map(|k| k as usize);
+        // One store and eight loads (the load ports have room) rather than the extracts the
+        // compiler would make of plain reads (they compete with the transposes' shuffles).
+        // SAFETY: each pointer is to one element of `idx`, initialized and aligned.
+        let at: [usize; 8] =
+            std::array::from_fn(|i| unsafe { std::ptr::read_volatile(&idx[i]) } as usize);
         // SAFETY: k ≥ 0 and k + 1 < table.len() (the caller's contract): nodes k and k + 1 of
         // every lane are inside the table.
         let (a, b) = unsafe { (transpose4(ptr, at), transpose4(ptr.add(4), at)) };
@@ -216,10 +223,20 @@ pub(crate) mod avx2 {
             let du = _mm256_sub_ps(ub, uf);
             let cells = _mm256_mul_ps(abs(du), scale);
             let is_const = _mm256_cmp_ps::<_CMP_LT_OQ>(cells, splat(0.5));
+            let xf = _mm256_mul_ps(uf, scale);
+            if _mm256_movemask_ps(_mm256_and_ps(is_const, valid)) == 0 {
+                // Every valid lane linear (most of a coarse mesh's segments): the general
+                // path's results on them without the constant lanes' blends.
+                let (k, f) = cell(xf, n - 2);
+                let first = lerp_nodes(t.nodes(), _mm256_add_epi32(k, _mm256_set1_epi32(n)), f);
+                let a = extend_cum(t, uf, xf, valid, first);
+                let b = cum_at(t, ub, valid);
+                let (_, out) = linear_pieces(t, &a, &b, du, ell, None);
+                return split_check(t, valid, [uf, ub, ell], out);
+            }
             let linear = _mm256_andnot_ps(is_const, valid);
             let mid = _mm256_mul_ps(splat(0.5), _mm256_add_ps(uf, ub));
             let xc = clamp(_mm256_mul_ps(mid, scale), splat(0.0), scale);
-            let xf = _mm256_mul_ps(uf, scale);
             let (k, f) = cell(_mm256_blendv_ps(xf, xc, is_const), n - 2);
             // Linear lanes read the cumulative table, n nodes on.
             let k = _mm256_add_epi32(
@@ -241,7 +258,33 @@ pub(crate) mod avx2 {
             }
             let a = extend_cum(t, uf, xf, linear, first);
             let b = cum_at(t, ub, linear);
-            // `PreTable::piece_od` on the linear lanes.
+            let (alpha, mut out) = linear_pieces(t, &a, &b, du, ell, Some((is_const, e)));
+            for ch in 0..3 {
+                out[ch] = _mm256_blendv_ps(out[ch], _mm256_mul_ps(first[ch], alpha), is_const);
+            }
+            split_check(t, linear, [uf, ub, ell], out)
+        }
+    }
+
+    /// `PreTable::piece_od` per lane from the cumulative values `a` (front) and `b` (back):
+    /// the opacity (unmasked) and the (r, g, b, α) of the linear lanes (zero where not
+    /// finite). With `mixed` = (constant lanes, their optical depth), the opacity of those
+    /// lanes comes from that depth (one exp for both kinds) and α of the result is theirs
+    /// unmasked.
+    ///
+    /// # Safety
+    /// AVX2 (always inlined into [`segment`]).
+    #[inline(always)]
+    unsafe fn linear_pieces(
+        t: &PreTable,
+        a: &[V; 4],
+        b: &[V; 4],
+        du: V,
+        ell: V,
+        mixed: Option<(V, V)>,
+    ) -> (V, [V; 4]) {
+        // SAFETY: AVX2 (the contract).
+        unsafe {
             let dt = _mm256_sub_ps(b[0], a[0]);
             let r = _mm256_div_ps(splat(1.0), _mm256_mul_ps(du, dt));
             let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(abs(r), splat(f32::INFINITY));
@@ -249,24 +292,38 @@ pub(crate) mod avx2 {
                 _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(dt, dt), r), ell),
                 splat(t.inv_unit),
             );
-            let depth = _mm256_blendv_ps(_mm256_max_ps(od, splat(0.0)), e, is_const);
+            let mut depth = _mm256_max_ps(od, splat(0.0));
+            if let Some((is_const, e)) = mixed {
+                depth = _mm256_blendv_ps(depth, e, is_const);
+            }
             let alpha = _mm256_sub_ps(splat(1.0), exp_neg(depth));
             let inv = _mm256_mul_ps(_mm256_mul_ps(du, r), alpha);
-            let mut out = [_mm256_blendv_ps(_mm256_and_ps(alpha, finite), alpha, is_const); 4];
+            let mut out = [_mm256_and_ps(alpha, finite); 4];
+            if let Some((is_const, _)) = mixed {
+                out[3] = _mm256_blendv_ps(out[3], alpha, is_const);
+            }
             for ch in 0..3 {
                 let v = _mm256_mul_ps(_mm256_sub_ps(b[ch + 1], a[ch + 1]), inv);
-                let lin = _mm256_and_ps(clamp(v, splat(0.0), alpha), finite);
-                out[ch] = _mm256_blendv_ps(lin, _mm256_mul_ps(first[ch], alpha), is_const);
+                out[ch] = _mm256_and_ps(clamp(v, splat(0.0), alpha), finite);
             }
-            // The scalar split test's first half (opacity over SPLIT_ALPHA); the scalar segment
-            // decides the rest for those lanes and gives these bits when it keeps one piece.
-            let split = _mm256_and_ps(
-                linear,
-                _mm256_cmp_ps::<_CMP_GT_OQ>(out[3], splat(SPLIT_ALPHA)),
-            );
-            let bits = _mm256_movemask_ps(split);
+            (alpha, out)
+        }
+    }
+
+    /// `out` with the lanes of `linear` whose opacity is over SPLIT_ALPHA (the scalar split
+    /// test's first half) recomputed by the scalar segment, which decides the rest for them
+    /// and gives these bits when it keeps one piece.
+    ///
+    /// # Safety
+    /// AVX2 (always inlined into [`segment`]).
+    #[inline(always)]
+    unsafe fn split_check(t: &PreTable, linear: V, args: [V; 3], mut out: [V; 4]) -> [V; 4] {
+        // SAFETY: AVX2 (the contract).
+        unsafe {
+            let over = _mm256_cmp_ps::<_CMP_GT_OQ>(out[3], splat(SPLIT_ALPHA));
+            let bits = _mm256_movemask_ps(_mm256_and_ps(linear, over));
             if bits != 0 {
-                split_lanes(t, bits, [uf, ub, ell], &mut out);
+                split_lanes(t, bits, args, &mut out);
             }
             out
         }
@@ -524,40 +581,91 @@ pub(crate) mod avx2 {
                 .map(|c| raster::full_row::<P, K>(&c.row(t), band, tab, h_near))
                 .sum();
         }
-        let f: [[V; 4]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| splat(t.faces[j][i])));
-        let u0 = t.u0.map(|x| splat(x));
-        let u1 = t.u1.map(|x| splat(x));
         let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-        let lane_f = _mm256_cvtepi32_ps(lane);
-        let one = splat(1.0);
+        let c = TetConsts {
+            f: std::array::from_fn(|i| std::array::from_fn(|j| splat(t.faces[j][i]))),
+            u0: t.u0.map(|x| splat(x)),
+            u1: t.u1.map(|x| splat(x)),
+            lane,
+            lane_f: _mm256_cvtepi32_ps(lane),
+        };
         let mut count = 0u64;
         for p in packs {
+            // SAFETY: AVX2 (this function's contract); the packs' runs lie inside the band's
+            // planes (checked above).
+            count += unsafe {
+                if p.c[0].n == 8 {
+                    pack_body::<P, K, true>(p, &c, band, tab, h_near)
+                } else {
+                    pack_body::<P, K, false>(p, &c, band, tab, h_near)
+                }
+            };
+        }
+        count
+    }
+
+    /// A tet's coefficients splatted for [`pack_body`], and the lane numbers.
+    struct TetConsts {
+        /// `f[i][j]`: coefficient i (c₀, cₓ, c_y) of face j.
+        f: [[V; 4]; 3],
+        u0: [V; 3],
+        u1: [V; 3],
+        lane: __m256i,
+        lane_f: V,
+    }
+
+    /// The real body over one vector of `p`; returns the fragments composited. `WHOLE`: the
+    /// vector is one run of eight samples (most vectors of large tets), loaded and stored
+    /// whole, without lane masks or blends.
+    ///
+    /// # Safety
+    /// AVX2 (always inlined into [`full_packs`]); the unmasked lanes of every run of `p` lie
+    /// inside every plane of `band`.
+    #[inline(always)]
+    unsafe fn pack_body<P: Proj, const K: usize, const WHOLE: bool>(
+        p: &Pack,
+        c: &TetConsts,
+        band: &mut Band,
+        tab: &PreTable,
+        h_near: f32,
+    ) -> u64 {
+        // SAFETY: AVX2 (the contract), for the intrinsics below.
+        unsafe {
             let [a, b] = p.c;
             let (na, nb) = (a.n as i32, b.n as i32);
-            let ma = _mm256_cmpgt_epi32(_mm256_set1_epi32(na), lane);
-            let mb = _mm256_andnot_si256(ma, _mm256_cmpgt_epi32(_mm256_set1_epi32(na + nb), lane));
-            let m = [ma, mb];
+            let (m, gx, gy) = if WHOLE {
+                let none = _mm256_setzero_si256();
+                let gx = _mm256_add_ps(splat(a.gx), c.lane_f);
+                ([_mm256_cmpeq_epi32(none, none), none], gx, splat(a.gy))
+            } else {
+                let ma = _mm256_cmpgt_epi32(_mm256_set1_epi32(na), c.lane);
+                let mb =
+                    _mm256_andnot_si256(ma, _mm256_cmpgt_epi32(_mm256_set1_epi32(na + nb), c.lane));
+                let in_a = _mm256_castsi256_ps(ma);
+                let gy = _mm256_blendv_ps(splat(b.gy), splat(a.gy), in_a);
+                let gx = _mm256_add_ps(
+                    _mm256_blendv_ps(splat(b.gx - na as f32), splat(a.gx), in_a),
+                    c.lane_f,
+                );
+                ([ma, mb], gx, gy)
+            };
+            let [ma, mb] = m;
             // Lane i of the second run reads sample b.k + i − na.
             let off = [a.k as usize, (b.k as usize).wrapping_sub(na as usize)];
-            let at = |p: *const f32| off.map(|o| p.wrapping_add(o));
-            // SAFETY (all loads and stores below): every run's unmasked lanes lie inside
-            // every plane (checked above).
-            let (al, stop) = unsafe {
-                (
-                    load2(at(band.rgba[3].as_ptr()), m),
-                    load2(at(band.stop.as_ptr()), m),
-                )
+            // All loads and stores below: the unmasked lanes lie inside every plane (the
+            // contract); a whole run's eight lanes are all unmasked.
+            let load = |p: *const f32| {
+                if WHOLE {
+                    _mm256_loadu_ps(p.wrapping_add(off[0]))
+                } else {
+                    load2(off.map(|o| p.wrapping_add(o)), m)
+                }
             };
-            let in_a = _mm256_castsi256_ps(ma);
-            let gy = _mm256_blendv_ps(splat(b.gy), splat(a.gy), in_a);
-            let gx = _mm256_add_ps(
-                _mm256_blendv_ps(splat(b.gx - na as f32), splat(a.gx), in_a),
-                lane_f,
-            );
+            let (al, stop) = (load(band.rgba[3].as_ptr()), load(band.stop.as_ptr()));
             // As the scalar body: the row's base (c0 + cy·gy), then base + cx·gx.
             let face = |j: usize| {
-                let base = _mm256_add_ps(f[0][j], _mm256_mul_ps(f[2][j], gy));
-                _mm256_add_ps(base, _mm256_mul_ps(f[1][j], gx))
+                let base = _mm256_add_ps(c.f[0][j], _mm256_mul_ps(c.f[2][j], gy));
+                _mm256_add_ps(base, _mm256_mul_ps(c.f[1][j], gx))
             };
             let mut hf = splat(h_near);
             for j in 0..K {
@@ -569,15 +677,16 @@ pub(crate) mod avx2 {
             }
             let live = _mm256_cmp_ps::<_CMP_NGE_UQ>(al, splat(SATURATED));
             let hit = _mm256_cmp_ps::<_CMP_GT_OQ>(hf, hb);
-            let inb = _mm256_castsi256_ps(_mm256_or_si256(ma, mb));
-            let valid = _mm256_and_ps(_mm256_and_ps(live, hit), inb);
+            let mut valid = _mm256_and_ps(live, hit);
+            if !WHOLE {
+                valid = _mm256_and_ps(valid, _mm256_castsi256_ps(_mm256_or_si256(ma, mb)));
+            }
             let bits = _mm256_movemask_ps(valid);
             if bits == 0 {
-                continue;
+                return 0;
             }
-            count += bits.count_ones() as u64;
-            // SAFETY: as above.
-            let len = unsafe { load2(at(band.ray_len.as_ptr()), m) };
+            let len = load(band.ray_len.as_ptr());
+            let one = splat(1.0);
             let (wf, wb) = if P::PERSP {
                 let r = _mm256_div_ps(one, _mm256_mul_ps(hf, hb));
                 (_mm256_mul_ps(hb, r), _mm256_mul_ps(hf, r))
@@ -585,34 +694,32 @@ pub(crate) mod avx2 {
                 (neg(hf), neg(hb))
             };
             let ell = _mm256_mul_ps(_mm256_sub_ps(wb, wf), len);
+            let (u0, u1) = (&c.u0, &c.u1);
             let ua = _mm256_add_ps(u0[0], _mm256_mul_ps(u0[2], gy));
             let ub = _mm256_add_ps(u1[0], _mm256_mul_ps(u1[2], gy));
             let uu0 = _mm256_add_ps(ua, _mm256_mul_ps(u0[1], gx));
             let uu1 = _mm256_add_ps(ub, _mm256_mul_ps(u1[1], gx));
             let uf = _mm256_add_ps(uu0, _mm256_mul_ps(wf, uu1));
             let ubk = _mm256_add_ps(uu0, _mm256_mul_ps(wb, uu1));
-            // SAFETY: AVX2 is enabled in this function.
-            let seg = unsafe { segment(tab, uf, ubk, ell, valid) };
+            let seg = segment(tab, uf, ubk, ell, valid);
             let tr = _mm256_sub_ps(one, al);
             let vi = _mm256_castps_si256(valid);
             let sm = [_mm256_and_si256(ma, vi), _mm256_and_si256(mb, vi)];
             for (ch, s) in seg.iter().enumerate() {
                 let ptr = band.rgba[ch].as_mut_ptr();
-                let dst = off.map(|o| ptr.wrapping_add(o));
-                // SAFETY: as above; only valid lanes are stored.
-                unsafe {
-                    let old = if ch == 3 {
-                        al
-                    } else {
-                        load2(dst.map(<*mut f32>::cast_const), m)
-                    };
-                    let new = _mm256_add_ps(old, _mm256_mul_ps(tr, *s));
-                    _mm256_maskstore_ps(dst[0], sm[0], new);
-                    _mm256_maskstore_ps(dst[1], sm[1], new);
+                let old = if ch == 3 { al } else { load(ptr.cast_const()) };
+                let new = _mm256_add_ps(old, _mm256_mul_ps(tr, *s));
+                // Only valid lanes change (a whole run stores the others' old values back).
+                if WHOLE {
+                    let out = _mm256_blendv_ps(old, new, valid);
+                    _mm256_storeu_ps(ptr.wrapping_add(off[0]), out);
+                } else {
+                    _mm256_maskstore_ps(ptr.wrapping_add(off[0]), sm[0], new);
+                    _mm256_maskstore_ps(ptr.wrapping_add(off[1]), sm[1], new);
                 }
             }
+            bits.count_ones() as u64
         }
-        count
     }
 }
 
@@ -645,17 +752,20 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             (state >> 40) as f32 / (1u64 << 24) as f32
         };
-        let (mut consts, mut splits) = (0, 0);
-        for _ in 0..4000 {
+        let (mut consts, mut splits, mut all_linear) = (0, 0, 0);
+        for v in 0..8000 {
             let mut lanes = [[0.0f32; 8]; 3];
+            // Every other vector has no constant lane (the body's all-linear path).
+            let linear_only = v % 2 == 1;
             #[allow(clippy::needless_range_loop)]
             for i in 0..8 {
                 let uf = next() * 2.0 - 0.5;
                 // Mostly short scalar changes, some long ones, some none.
-                let du = match i % 4 {
-                    0 => 0.0,
-                    1 => (next() - 0.5) * 1e-3,
-                    2 => (next() - 0.5) * 0.05,
+                let du = match (i % 4, linear_only) {
+                    (0, false) => 0.0,
+                    (0, true) => 1e-3 + next() * 1e-2,
+                    (1, _) => (next() - 0.5) * 1e-3,
+                    (2, _) => (next() - 0.5) * 0.05,
                     _ => (next() - 0.5) * 1.5,
                 };
                 lanes[0][i] = uf;
@@ -664,6 +774,8 @@ mod tests {
             }
             // SAFETY: AVX2 checked above.
             let got = unsafe { avx2::segment_lanes(&t, &lanes) };
+            let cells = |i: usize| (lanes[1][i] - lanes[0][i]).abs() * (TABLE_SIZE - 1) as f32;
+            all_linear += (0..8).all(|i| cells(i) >= 0.5) as u32;
             for i in 0..8 {
                 let (uf, ub, ell) = (lanes[0][i], lanes[1][i], lanes[2][i]);
                 let want = t.segment(uf, ub, ell);
@@ -682,7 +794,10 @@ mod tests {
                 }
             }
         }
-        assert!(consts > 1000 && splits > 100, "{consts} {splits}");
+        assert!(
+            consts > 1000 && splits > 100 && all_linear > 300,
+            "{consts} {splits} {all_linear}"
+        );
     }
 
     /// The SIMD row spans are the scalar ones, row for row, on random small and large tets
