@@ -7,13 +7,19 @@
 //! into P pieces as a kd-tree of the tets' centroids splits it (unclipped), each rendered by a
 //! backend of its own as a rank would: the CPU time of all P per frame, beside one piece's.
 //!
+//! `--body full|trivial|skip` sets cpu-ray's walk body ([`renderer::cpu_ray::WalkBody`]):
+//! `skip` leaves the per-frame fixed costs alone (entries, bands, output), per piece too.
+//!
+//! `--dump PATH` writes cpu-ray's last image per mesh and thread count to `PATH.N.THREADS`
+//! (colour then depth, little-endian f32), to compare two builds bit for bit.
+//!
 //! `--raw` (a flag; with one mesh and the first thread count) prints cpu-ray's raw rates
 //! instead ([`renderer::cpu_ray::rates`]) as JSON on stdout, for `cargo xtask bench`. `--size`
 //! takes N or WxH.
 
 use geom::camera::Camera;
 use renderer::cpu_pt::CpuPtBackend;
-use renderer::cpu_ray::CpuRayBackend;
+use renderer::cpu_ray::{CpuRayBackend, WalkBody};
 use renderer::reference::scenes::color_diff;
 use renderer::transfer::default_unit_distance;
 use renderer::{Backend, FrameView, Piece, Scene, TileImage, TransferFunction};
@@ -27,6 +33,8 @@ struct Args {
     only: Option<String>,
     pieces: Vec<usize>,
     raw: bool,
+    body: WalkBody,
+    dump: Option<String>,
 }
 
 fn list(v: &str) -> Vec<usize> {
@@ -42,6 +50,8 @@ fn args() -> Result<Args, String> {
         only: None,
         pieces: Vec::new(),
         raw: false,
+        body: WalkBody::Full,
+        dump: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
@@ -64,6 +74,15 @@ fn args() -> Result<Args, String> {
             "--threads" => a.threads = list(&v),
             "--only" => a.only = Some(v),
             "--pieces" => a.pieces = list(&v),
+            "--dump" => a.dump = Some(v),
+            "--body" => {
+                a.body = match v.as_str() {
+                    "full" => WalkBody::Full,
+                    "trivial" => WalkBody::Trivial,
+                    "skip" => WalkBody::Skip,
+                    _ => return Err(format!("--body {v}: full, trivial or skip")),
+                }
+            }
             _ => return Err(format!("unknown option {k}")),
         }
     }
@@ -194,6 +213,7 @@ fn time_pieces(
     scene: &Scene,
     view: &FrameView,
     frames: usize,
+    body: WalkBody,
 ) -> Result<(f64, f64, [u64; 3]), String> {
     let (mut cpu, mut wall, mut sum) = (0.0, 0.0f64, [0u64; 3]);
     for (k, p) in pieces.iter().enumerate() {
@@ -203,6 +223,7 @@ fn time_pieces(
             ..scene.clone()
         };
         let mut b = CpuRayBackend::new();
+        b.set_walk_body(body);
         let t = time(&mut b, &s, view, frames)?;
         cpu += t.cpu;
         wall = wall.max(t.wall);
@@ -212,6 +233,13 @@ fn time_pieces(
         }
     }
     Ok((cpu, wall, sum))
+}
+
+/// Writes the image's colour then depth as little-endian f32 (for bit-for-bit A/B).
+fn dump(img: &TileImage, path: &str) -> Result<(), String> {
+    let floats = img.color.iter().flatten().chain(&img.depth);
+    let bytes: Vec<u8> = floats.flat_map(|x| x.to_le_bytes()).collect();
+    std::fs::write(path, bytes).map_err(|e| format!("{path}: {e}"))
 }
 
 fn main() {
@@ -256,6 +284,7 @@ fn run() -> Result<(), String> {
                 let want = |k: &str| a.only.as_deref().is_none_or(|o| o == k);
                 let mut pt = CpuPtBackend::new();
                 let mut ray = CpuRayBackend::new();
+                ray.set_walk_body(a.body);
                 let pt_run = if want("pt") {
                     Some(time(&mut pt, &scene, &view, a.frames)?)
                 } else {
@@ -287,6 +316,9 @@ fn run() -> Result<(), String> {
                         s.fragments
                     );
                 }
+                if let (Some(t), Some(path)) = (&ray_run, &a.dump) {
+                    dump(&t.img, &format!("{path}.{n}.{threads}"))?;
+                }
                 if let Some(t) = &ray_run {
                     let s = ray.last_stats();
                     println!(
@@ -306,7 +338,7 @@ fn run() -> Result<(), String> {
                     let pieces = split(&scene.piece, np);
                     if want("ray") {
                         let (cpu, wall, [f, st, e]) =
-                            time_pieces(&pieces, &scene, &view, a.frames)?;
+                            time_pieces(&pieces, &scene, &view, a.frames, a.body)?;
                         println!(
                             "synthetic:{n} {threads} thr {np} pieces: cpu-ray {cpu:.3} s CPU \
                              per frame in all, slowest piece {wall:.3} s wall; {f} fragments, \

@@ -434,3 +434,100 @@ fn only_the_box_of_the_piece_is_banded() {
     let (max, _) = color_diff(&img.color, &pt.color);
     assert!(max < 1e-3, "max {max}");
 }
+
+/// The band buffers kept across frames leave nothing behind: one backend rendering a
+/// sequence of scenes, walls and tilings (more and fewer bands than before, with and without
+/// volume and opaque geometry) gives each frame bit for bit what a fresh backend gives.
+#[test]
+fn pooled_buffers_across_frames_match_fresh_backends() {
+    let mut cases = live_cases();
+    let (cube, cube_view) = {
+        let mut s = smooth_scene();
+        s.opaque = renderer::reference::scenes::opaque_cube(0.3);
+        let cam = look(DVec3::new(0.4, 0.3, 4.0), DVec3::ZERO, 40.0);
+        (s, FrameView::single(cam, 70, 50))
+    };
+    cases.push(("cube", cube, cube_view));
+    let mut frames = Vec::new();
+    for (name, s, v) in &cases {
+        frames.push((*name, s, v.clone()));
+        // The same wall as 2×2 tiles of unequal sizes.
+        let (w, h) = (i64::from(v.wall_width), i64::from(v.wall_height));
+        let mut tiled = v.clone();
+        let (a, b) = (w / 3, h / 2 + 1);
+        tiled.tiles = vec![
+            geom::Rect::new(0, 0, a, b),
+            geom::Rect::new(a, 0, w - a, b),
+            geom::Rect::new(0, b, a, h - b),
+            geom::Rect::new(a, b, w - a, h - b),
+        ];
+        frames.push((*name, s, tiled));
+    }
+    let order: Vec<usize> = (0..frames.len()).chain((0..frames.len()).rev()).collect();
+    let mut pooled = CpuRayBackend::new();
+    pooled.set_band_rows(7);
+    let bits = |c: &[[f32; 4]]| {
+        c.iter()
+            .flat_map(|p| p.map(f32::to_bits))
+            .collect::<Vec<_>>()
+    };
+    for k in order {
+        let (name, s, v) = &frames[k];
+        let got = pooled.render(s, v).unwrap().0;
+        let mut fresh = CpuRayBackend::new();
+        fresh.set_band_rows(7);
+        let want = fresh.render(s, v).unwrap().0;
+        assert_eq!(got.len(), v.tiles.len());
+        for (t, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(g.rect, w.rect, "{name} frame {k} tile {t}");
+            assert!(
+                bits(&g.color) == bits(&w.color),
+                "{name} frame {k} tile {t}: colour"
+            );
+            let db = |d: &[f32]| d.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert!(
+                db(&g.depth) == db(&w.depth),
+                "{name} frame {k} tile {t}: depth"
+            );
+            assert_eq!(g.footprint, w.footprint, "{name} frame {k} tile {t}");
+        }
+    }
+}
+
+/// A reduced frame's stand-in and the full piece taking turns reuse their topologies; a
+/// changed scene of the same sizes is rebuilt (and replaces the stale one); images are those
+/// of fresh backends.
+#[test]
+fn stand_in_and_full_piece_keep_their_topologies() {
+    let (full, view) = synthetic20(synthetic20_piece());
+    let half = Scene {
+        piece: split_halves(&full.piece),
+        generation: full.generation ^ (1 << 40),
+        ..full.clone()
+    };
+    let mut b = CpuRayBackend::new();
+    let mut images = Vec::new();
+    for s in [&full, &half, &full, &half] {
+        images.push(b.render(s, &view).unwrap().0.remove(0).color);
+    }
+    assert_eq!(b.topology_builds(), 2);
+    let fresh = |s: &Scene| {
+        CpuRayBackend::new()
+            .render(s, &view)
+            .unwrap()
+            .0
+            .remove(0)
+            .color
+    };
+    assert!(images[2] == fresh(&full) && images[3] == fresh(&half));
+    let changed = Scene {
+        generation: full.generation + 1,
+        ..full.clone()
+    };
+    b.render(&changed, &view).unwrap();
+    b.render(&half, &view).unwrap();
+    assert_eq!(b.topology_builds(), 3);
+    // Only the changed scene and the stand-in are kept: the old generation is built again.
+    b.render(&full, &view).unwrap();
+    assert_eq!(b.topology_builds(), 4);
+}

@@ -241,14 +241,13 @@ fn vp_of(view: &DMat4, p: &[f32; 3]) -> Vec3 {
         .as_vec3()
 }
 
-/// Whether the near plane passes through the bounds of the piece's points.
+/// Whether the near plane passes through the bounds of the piece's valid tets (the
+/// topology's, cached: no pass over the points per frame).
 fn near_cuts(topo: &Topology, piece: &Piece, fg: &FrameGeom) -> bool {
     if piece.tets.is_empty() || topo.diagonal == 0.0 {
         return false;
     }
-    let to = |p: &[f32; 3]| DVec3::new(p[0].into(), p[1].into(), p[2].into());
-    let b = geom::Aabb::from_points(piece.points.iter().map(to));
-    let ws = b.corners().map(|c| -fg.view.transform_point3(c).z);
+    let ws = topo.corners.map(|c| -fg.view.transform_point3(c).z);
     let near = f64::from(fg.near);
     ws.iter().any(|&w| w < near) && ws.iter().any(|&w| w >= near)
 }
@@ -387,22 +386,30 @@ pub fn raster_poly(
 pub struct SampleEntries {
     pub start: Vec<u32>,
     pub items: Vec<(f32, u32)>,
+    /// Scratch of [`SampleEntries::regroup`], kept with the buffers.
+    fill: Vec<u32>,
 }
 
 impl SampleEntries {
-    /// Groups `entries` of a band of `n` samples (counting sort, then by t per sample).
-    pub fn group(entries: &[Entry], n: usize) -> SampleEntries {
-        let mut start = vec![0u32; n + 1];
+    /// Groups `entries` of a band of `n` samples (counting sort, then by t per sample) into
+    /// these buffers (reused across frames).
+    pub fn regroup(&mut self, entries: &[Entry], n: usize) {
+        let start = &mut self.start;
+        start.clear();
+        start.resize(n + 1, 0);
         for e in entries {
             start[e.pix as usize + 1] += 1;
         }
         for k in 0..n {
             start[k + 1] += start[k];
         }
-        let mut fill = start.clone();
-        let mut items = vec![(0.0f32, 0u32); entries.len()];
+        self.fill.clear();
+        self.fill.extend_from_slice(start);
+        let items = &mut self.items;
+        items.clear();
+        items.resize(entries.len(), (0.0f32, 0u32));
         for e in entries {
-            let at = &mut fill[e.pix as usize];
+            let at = &mut self.fill[e.pix as usize];
             items[*at as usize] = (e.t, e.tet);
             *at += 1;
         }
@@ -412,7 +419,6 @@ impl SampleEntries {
                 s.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             }
         }
-        SampleEntries { start, items }
     }
 
     /// The entries of sample `k`.

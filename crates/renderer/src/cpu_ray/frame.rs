@@ -6,8 +6,9 @@
 //! geometry's sample boxes) are banded: a rank's piece usually covers a part of the wall, and
 //! the rest of each tile is left empty (colour 0, depth 1) without per-sample work.
 
-use super::entry::{entry_polys, raster_poly, Entry, EntryPoly, RayMap, SampleEntries};
+use super::entry::{entry_polys, raster_poly, EntryPoly, RayMap, SampleEntries};
 use super::output::SampleRect;
+use super::pool::{targets, Pool, Slot, Target};
 use super::topology::Topology;
 use super::walk::{walk_lanes, RayState, WalkBody, WalkMode, WalkParams};
 use crate::backend::{OpaqueMesh, Piece, RenderError, RenderTimings};
@@ -96,21 +97,25 @@ impl<'a> Opaque<'a> {
         }
     }
 
-    /// Z-buffers the triangles, then the lines, that touch the band.
-    fn draw(&self, band: &mut Band, fg: &FrameGeom) {
+    /// Z-buffers the triangles, then the lines, that touch the slot's band (readying it for
+    /// them at the first).
+    fn draw(&self, slot: &mut Slot, fg: &FrameGeom) {
+        let band = &slot.band;
         let (x0, y0) = (band.x0, band.y0);
         let (x1, y1) = (x0 + band.w as i32, y0 + band.h as i32);
         let touches = |b: &[i32; 4]| b[2] >= x0 && b[0] < x1 && b[3] >= y0 && b[1] < y1;
         for (t, b) in self.mesh.triangles.iter().zip(&self.tri_boxes) {
             if b.as_ref().is_some_and(touches) {
+                slot.ready_opaque(fg);
                 let p = t.map(|i| self.points[i as usize]);
                 let c = t.map(|i| self.mesh.colors[i as usize]);
-                raster_triangle(&p, &c, band, fg);
+                raster_triangle(&p, &c, &mut slot.band, fg);
             }
         }
         for l in self.lines.iter().flatten() {
             if touches(&l.samples()) {
-                raster_line(l, band);
+                slot.ready_opaque(fg);
+                raster_line(l, &mut slot.band);
             }
         }
     }
@@ -166,15 +171,7 @@ struct BandSpec {
     rect: SampleRect,
 }
 
-/// What a band hands back.
-struct BandOut {
-    color: Vec<[f32; 4]>,
-    depth: Vec<f32>,
-    stats: RayStats,
-    entry_s: f64,
-}
-
-/// Renders every tile of the frame on the sample grid.
+/// Renders every tile of the frame on the sample grid, with the band buffers of `pool`.
 pub fn render(
     volume: Option<RayVolume<'_>>,
     opaque: &OpaqueMesh,
@@ -182,6 +179,7 @@ pub fn render(
     tiles: &[SampleRect],
     band_rows: usize,
     mode: WalkMode,
+    pool: &mut Pool,
 ) -> Result<(Vec<GridPixels>, RenderTimings, RayStats), RenderError> {
     let t0 = Instant::now();
     let rows = band_rows.max(1);
@@ -218,27 +216,11 @@ pub fn render(
             specs.push(BandSpec { tile, rect });
         }
     }
-    let setup = setup.map(|(v, rays, polys)| {
-        let bins = bin_polys(&polys, &specs);
-        (v, rays, polys, bins)
-    });
+    pool.ready(specs.len());
+    if let Some((_, _, polys)) = &setup {
+        bin_polys(polys, &specs, &mut pool.bins);
+    }
     let t1 = Instant::now();
-    let outs: Vec<BandOut> = specs
-        .par_iter()
-        .enumerate()
-        .map(|(bi, spec)| {
-            let r = spec.rect;
-            let mut band = Band::new(fg, r.x0, r.y0, r.w, r.h);
-            opaque.draw(&mut band, fg);
-            match &setup {
-                Some((v, rays, polys, bins)) => {
-                    let list = bins[bi].iter().map(|&k| &polys[k as usize]);
-                    volume_band(v, rays, list, &band, fg, mode)
-                }
-                None => finish(&band, fg, |_, _, _| [0.0; 4], RayStats::default()),
-            }
-        })
-        .collect();
     // Zeroed colour comes from the allocator's zeroed pages: only the drawn rows are touched.
     let mut images: Vec<GridPixels> = tiles
         .iter()
@@ -249,25 +231,40 @@ pub fn render(
             drawn,
         })
         .collect();
+    let targets = targets(&mut images, tiles, specs.iter().map(|s| (s.tile, s.rect)));
+    let Pool { slots, bins } = pool;
+    let outs: Vec<(RayStats, f64)> = specs
+        .par_iter()
+        .zip(&mut slots[..])
+        .zip(bins)
+        .zip(targets)
+        .map(|(((spec, slot), bin), mut target)| {
+            slot.reset(spec.rect);
+            opaque.draw(slot, fg);
+            match &setup {
+                Some((v, rays, polys)) => {
+                    let list = bin.iter().map(|&k| &polys[k as usize]);
+                    volume_band(v, rays, list, slot, fg, mode, &mut target)
+                }
+                None => {
+                    if slot.opaque {
+                        finish(&slot.band, fg, &mut target);
+                    }
+                    (RayStats::default(), 0.0)
+                }
+            }
+        })
+        .collect();
     let mut stats = RayStats {
         samples: specs.iter().map(|s| (s.rect.w * s.rect.h) as u64).sum(),
         ..RayStats::default()
     };
     let mut entry_s = 0.0;
-    for (spec, out) in specs.iter().zip(outs) {
-        stats.add(&out.stats);
-        entry_s += out.entry_s;
-        let t = &tiles[spec.tile];
-        let img = &mut images[spec.tile];
-        let r = spec.rect;
-        let at = (r.y0 - t.y0) as usize * t.w + (r.x0 - t.x0) as usize;
-        let rows = out.color.chunks_exact(r.w).zip(out.depth.chunks_exact(r.w));
-        for (j, (c, d)) in rows.enumerate() {
-            let k = at + j * t.w;
-            img.color[k..k + r.w].copy_from_slice(c);
-            img.depth[k..k + r.w].copy_from_slice(d);
-        }
+    for (st, s) in &outs {
+        stats.add(st);
+        entry_s += s;
     }
+    drop(setup);
     let t2 = Instant::now();
     // Per-band entry rasterization runs inside the parallel phase: count its share.
     let entry_s = entry_s / rayon::current_num_threads().max(1) as f64;
@@ -284,8 +281,7 @@ pub fn render(
 }
 
 /// Per band, the polygons whose sample box touches it.
-fn bin_polys(polys: &[EntryPoly], specs: &[BandSpec]) -> Vec<Vec<u32>> {
-    let mut bins = vec![Vec::new(); specs.len()];
+fn bin_polys(polys: &[EntryPoly], specs: &[BandSpec], bins: &mut [Vec<u32>]) {
     // Bands of one tile are consecutive, top to bottom, of equal height but the last.
     let mut first = 0;
     while first < specs.len() {
@@ -309,13 +305,12 @@ fn bin_polys(polys: &[EntryPoly], specs: &[BandSpec]) -> Vec<Vec<u32>> {
         }
         first = end;
     }
-    bins
 }
 
 /// The band's samples with entries, in blocks of [`BLOCK`] columns, row by row inside a
 /// block: the rays of a block cross a narrow pencil of tets that stays in cache.
-fn walk_order(band: &Band, grouped: &SampleEntries) -> Vec<u32> {
-    let mut order = Vec::new();
+fn walk_order(band: &Band, grouped: &SampleEntries, order: &mut Vec<u32>) {
+    order.clear();
     for x0 in (0..band.w).step_by(BLOCK) {
         for j in 0..band.h {
             for i in x0..(x0 + BLOCK).min(band.w) {
@@ -326,30 +321,38 @@ fn walk_order(band: &Band, grouped: &SampleEntries) -> Vec<u32> {
             }
         }
     }
-    order
 }
 
-/// Rasterizes a band's entries and walks its samples.
+/// Rasterizes a band's entries and walks its samples into `target`: the band's counts and
+/// the seconds its entries took.
 fn volume_band<'p>(
     v: &RayVolume<'_>,
     rays: &RayMap,
     polys: impl Iterator<Item = &'p EntryPoly>,
-    band: &Band,
+    slot: &mut Slot,
     fg: &FrameGeom,
     mode: WalkMode,
-) -> BandOut {
+    target: &mut Target<'_>,
+) -> (RayStats, f64) {
     let t = Instant::now();
+    let Slot {
+        band,
+        opaque,
+        entries,
+        grouped,
+        order,
+    } = slot;
+    let opaque = *opaque;
     let rect = SampleRect {
         x0: band.x0,
         y0: band.y0,
         w: band.w,
         h: band.h,
     };
-    let mut entries: Vec<Entry> = Vec::new();
     for p in polys {
-        raster_poly(p, v.topo, rays, rect, fg.near, &mut entries);
+        raster_poly(p, v.topo, rays, rect, fg.near, entries);
     }
-    let grouped = SampleEntries::group(&entries, band.w * band.h);
+    grouped.regroup(entries, band.w * band.h);
     let entry_s = t.elapsed().as_secs_f64();
     let (lo, hi) = v.range;
     let params = WalkParams {
@@ -365,73 +368,69 @@ fn volume_band<'p>(
         entries: entries.len() as u64,
         ..RayStats::default()
     };
-    let n = band.w * band.h;
-    let mut rgba = vec![[0.0f32; 4]; n];
-    let mut walked = RayStats::default();
-    let order = match mode.body {
-        WalkBody::Skip => Vec::new(),
-        _ => walk_order(band, &grouped),
-    };
+    match mode.body {
+        WalkBody::Skip => order.clear(),
+        _ => walk_order(band, grouped, order),
+    }
     // Lanes take consecutive samples: neighbouring rays cross the same tets at about the
     // same time (measured: faster than lanes far apart, whose misses would overlap).
     let mut queue = order.iter();
+    let band: &Band = band;
+    let far_h = fg.h_of_w(fg.far);
     let next_ray = |_lane: usize| {
         let at = *queue.next()? as usize;
         let (i, j) = (at % band.w, at / band.w);
         let (gx, gy) = ((band.x0 + i as i32) as f32, (band.y0 + j as i32) as f32);
-        let h = band.stop[at];
+        // Without opaque geometry the band's stop and ray lengths are not set (see `Slot`).
+        let (h, len) = match opaque {
+            true => (band.stop[at], band.ray_len[at]),
+            false => (far_h, fg.ray_len(gx, gy)),
+        };
         let t_stop = if fg.parallel { -h } else { 1.0 / h };
         let range = (grouped.start[at], grouped.start[at + 1]);
-        Some((
-            at,
-            RayState::new(rays.ray(gx, gy), band.ray_len[at], t_stop, range),
-        ))
+        Some((at, RayState::new(rays.ray(gx, gy), len, t_stop, range)))
     };
+    let w = band.w;
     walk_lanes(&params, &grouped.items, next_ray, |at, s| {
-        rgba[at] = s.out.rgba;
-        walked.fragments += u64::from(s.out.fragments);
-        walked.steps += u64::from(s.out.steps);
-        walked.limited_rays += u64::from(s.out.limited);
+        let k = target.at(at % w, at / w);
+        target.color[k] = s.out.rgba;
+        stats.fragments += u64::from(s.out.fragments);
+        stats.steps += u64::from(s.out.steps);
+        stats.limited_rays += u64::from(s.out.limited);
     });
-    let mut out = finish(band, fg, |k, _, _| rgba[k], RayStats::default());
-    stats.add(&walked);
-    out.stats = stats;
-    out.entry_s = entry_s;
-    out
+    if opaque {
+        finish(band, fg, target);
+    }
+    (stats, entry_s)
 }
 
-/// The band's pixels: the volume colour `volume(k, gx, gy)` of each sample over the opaque
-/// surface behind it, and the surface's window depth (1 where there is none).
-fn finish(
-    band: &Band,
-    fg: &FrameGeom,
-    mut volume: impl FnMut(usize, f32, f32) -> [f32; 4],
-    stats: RayStats,
-) -> BandOut {
-    let n = band.w * band.h;
-    let mut color = Vec::with_capacity(n);
-    let mut depth = Vec::with_capacity(n);
+/// Composites the band's opaque surface behind the volume colour already in `target` (zero
+/// where no ray walked) and writes the surface's window depth (1 where there is none). A band
+/// without opaque geometry needs none of it: its colour is the volume's, its depth 1.
+fn finish(band: &Band, fg: &FrameGeom, target: &mut Target<'_>) {
     for j in 0..band.h {
         let gy = (band.y0 + j as i32) as f32;
-        for i in 0..band.w {
+        let row = target.at(0, j);
+        let color = &mut target.color[row..row + band.w];
+        let depth = &mut target.depth[row..row + band.w];
+        let k0 = j * band.w;
+        let surface = &band.surface[k0..k0 + band.w];
+        let stop = &band.stop[k0..k0 + band.w];
+        for (i, (((c, d), s), &h)) in color
+            .iter_mut()
+            .zip(depth)
+            .zip(surface)
+            .zip(stop)
+            .enumerate()
+        {
+            let left = 1.0 - c[3];
+            *c = std::array::from_fn(|q| c[q] + left * s[q]);
             let gx = (band.x0 + i as i32) as f32;
-            let k = j * band.w + i;
-            let v = volume(k, gx, gy);
-            let s = band.surface[k];
-            let left = 1.0 - v[3];
-            color.push(std::array::from_fn(|c| v[c] + left * s[c]));
-            let has_surface = s[3] > 0.0;
-            depth.push(if has_surface {
-                fg.window_depth(gx, gy, band.stop[k])
+            *d = if s[3] > 0.0 {
+                fg.window_depth(gx, gy, h)
             } else {
                 1.0
-            });
+            };
         }
-    }
-    BandOut {
-        color,
-        depth,
-        stats,
-        entry_s: 0.0,
     }
 }

@@ -38,6 +38,14 @@
 //! walk rate (a trivial body: steps/s of exits, moves and compositing without the
 //! pre-integrated shading) and the per-frame setup alone (no walk), beside the real frame.
 //!
+//! The bands' buffers (opaque pass, entry lists, walk order) and the bins are kept across
+//! frames (`pool`); a band without opaque geometry sets none of the opaque pass's buffers;
+//! the bands write straight into the tile images' rows, so a frame allocates only its tile
+//! images. All of a frame is in its [`RenderTimings`]: checks, camera and topology upkeep
+//! (a rebuild included) as `classify_s` with the entry polygons, the bands and the output as
+//! `raster_s`. The topologies of the last two pieces drawn are kept (a reduced frame's
+//! stand-in and the full piece take turns without rebuilding).
+//!
 //! # Level of detail
 //! [`CpuRayBackend::set_resolution_scale`] renders on a coarser sample grid shared by all
 //! tiles and reconstructs bilinearly ([`output`]), as cpu-pt does.
@@ -45,6 +53,7 @@
 pub mod entry;
 pub mod frame;
 pub mod output;
+mod pool;
 pub mod rates;
 #[cfg(target_arch = "x86_64")]
 mod soa;
@@ -65,6 +74,9 @@ pub use walk::{WalkBody, WalkMode};
 /// Default rows per band.
 const BAND_ROWS: usize = 16;
 
+/// Topologies kept: the scene's and a reduced frame's stand-in.
+const TOPOLOGIES: usize = 2;
+
 /// The topology of one piece and what it was built from.
 #[derive(Debug)]
 struct CachedTopology {
@@ -80,10 +92,15 @@ pub struct CpuRayBackend {
     band_rows: usize,
     /// The pre-integration table of the scene's transfer function and unit distance.
     table: TableCache,
-    topo: Option<CachedTopology>,
+    /// The topologies of the last [`TOPOLOGIES`] scenes drawn, the current one last (a
+    /// reduced frame's stand-in and the full scene take turns without rebuilding).
+    topo: Vec<CachedTopology>,
     last: RayStats,
     build_s: f64,
+    builds: u64,
     mode: WalkMode,
+    /// Band buffers and bins kept across frames.
+    pool: pool::Pool,
 }
 
 impl Default for CpuRayBackend {
@@ -98,10 +115,12 @@ impl CpuRayBackend {
             scale: 1.0,
             band_rows: BAND_ROWS,
             table: TableCache::default(),
-            topo: None,
+            topo: Vec::new(),
             last: RayStats::default(),
             build_s: 0.0,
+            builds: 0,
             mode: WalkMode::default(),
+            pool: pool::Pool::default(),
         }
     }
 
@@ -142,27 +161,43 @@ impl CpuRayBackend {
         self.last
     }
 
+    /// Topologies built so far (a scene whose generation or sizes changed needs one, unless it
+    /// is one of the last two pieces drawn and unchanged).
+    pub fn topology_builds(&self) -> u64 {
+        self.builds
+    }
+
     /// Seconds the last (re)build of the piece's topology took (0 before the first).
     pub fn last_build_seconds(&self) -> f64 {
         self.build_s
     }
 
-    /// Rebuilds the cached topology of the scene's piece when the generation or sizes changed.
+    /// Makes the topology of the scene's piece the current one (the last of `topo`): a cached
+    /// one of the same generation and sizes, else a new build (dropping the older ones).
     fn refresh_topology(&mut self, scene: &Scene) {
         let p = &scene.piece;
         let sizes = (p.points.len(), p.tets.len());
-        let stale =
-            !matches!(&self.topo, Some(c) if c.generation == scene.generation && c.sizes == sizes);
-        if stale {
-            let t = Instant::now();
-            let topo = Topology::build(&p.points, &p.scalars, &p.tets);
-            self.build_s = t.elapsed().as_secs_f64();
-            self.topo = Some(CachedTopology {
-                generation: scene.generation,
-                sizes,
-                topo,
-            });
+        let fits = |c: &CachedTopology| c.generation == scene.generation && c.sizes == sizes;
+        if let Some(k) = self.topo.iter().position(fits) {
+            let c = self.topo.remove(k);
+            self.topo.push(c);
+            return;
         }
+        // One of the same sizes is this piece before a change: stale, and dropped first (so
+        // that a change of the scene never holds two topologies of one piece).
+        self.topo.retain(|c| c.sizes != sizes);
+        if self.topo.len() >= TOPOLOGIES {
+            self.topo.remove(0);
+        }
+        let t = Instant::now();
+        let topo = Topology::build(&p.points, &p.scalars, &p.tets);
+        self.build_s = t.elapsed().as_secs_f64();
+        self.builds += 1;
+        self.topo.push(CachedTopology {
+            generation: scene.generation,
+            sizes,
+            topo,
+        });
     }
 }
 
@@ -180,9 +215,16 @@ impl Backend for CpuRayBackend {
         scene: &Scene,
         view: &FrameView,
     ) -> Result<(Vec<TileImage>, RenderTimings), RenderError> {
+        // All of the frame is accounted: checks, camera and cached-state upkeep as setup
+        // (classify), the tiles' output as raster.
+        let start = Instant::now();
         scene.validate()?;
         view.check_tiles()?;
-        let (near, far) = view.near_far(&scene.bounds());
+        // The scene's bounds (a pass over its points) only where the view sets no range.
+        let (near, far) = match view.near_far {
+            Some(nf) => nf,
+            None => view.near_far(&scene.bounds()),
+        };
         let (ww, wh) = (view.wall_width, view.wall_height);
         let cam = &view.camera;
         let proj = cam.tile_projection(ww, wh, Rect::new(0, 0, ww.into(), wh.into()), near, far);
@@ -213,7 +255,7 @@ impl Backend for CpuRayBackend {
             false => None,
         };
         let range = scene.tf.range();
-        let volume = match (table, &self.topo) {
+        let volume = match (table, self.topo.last()) {
             (Some(table), Some(c)) => Some(RayVolume {
                 piece: &scene.piece,
                 topo: &c.topo,
@@ -227,6 +269,7 @@ impl Backend for CpuRayBackend {
             .iter()
             .map(|t| output::samples_for(t, scale))
             .collect();
+        let t_frame = Instant::now();
         let (pixels, mut timings, stats) = frame::render(
             volume,
             &scene.opaque,
@@ -234,8 +277,10 @@ impl Backend for CpuRayBackend {
             &grids,
             self.band_rows,
             self.mode,
+            &mut self.pool,
         )?;
         self.last = stats;
+        timings.classify_s += (t_frame - start).as_secs_f64();
         let t0 = Instant::now();
         let tiles = view
             .tiles

@@ -50,6 +50,9 @@ pub struct Topology {
     pub origin: DVec3,
     /// The diagonal of the points' bounds (0 when empty).
     pub diagonal: f64,
+    /// The corners of the bounds of the finite points (all at 0 when there are none): the
+    /// valid tets lie inside.
+    pub corners: [DVec3; 8],
     /// One record per tet of the piece (a degenerate one: all boundary, never entered).
     pub tets: Vec<TetRec>,
     /// Whether each tet is usable (not degenerate).
@@ -180,6 +183,11 @@ impl Topology {
         Topology {
             origin,
             diagonal,
+            corners: if bounds.is_empty() {
+                [DVec3::ZERO; 8]
+            } else {
+                bounds.corners()
+            },
             degenerate: valid.iter().filter(|v| !**v).count(),
             tets: out,
             valid,
