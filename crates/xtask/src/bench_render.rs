@@ -421,13 +421,10 @@ struct BodyRun {
     fragments: u64,
 }
 
-/// The cpu-pt backend's raw rates on one process (all cores): its real frame, setup rate
-/// (per-pixel body skipped) and fill rate (trivial body), in one run of `raster_rate`.
-fn raw_rates(root: &Path, label: &str, size: &str, frames: usize) -> Result<Vec<Case>> {
-    let bin = crate::bench::bin_dir(root).join("raster_rate");
-    let out = std::process::Command::new(&bin)
-        .args(["--mesh", label, "--size", size, "--frames"])
-        .arg(frames.to_string())
+/// Runs the raw-rate binary `bin` with `args` and reads its JSON report from stdout.
+fn run_report<T: serde::de::DeserializeOwned>(bin: &Path, args: &[String]) -> Result<T> {
+    let out = std::process::Command::new(bin)
+        .args(args)
         .output()
         .with_context(|| format!("cannot run {}", bin.display()))?;
     if !out.status.success() {
@@ -437,9 +434,45 @@ fn raw_rates(root: &Path, label: &str, size: &str, frames: usize) -> Result<Vec<
             String::from_utf8_lossy(&out.stderr).trim()
         );
     }
-    let r: RateReport = serde_json::from_slice(&out.stdout)
-        .with_context(|| format!("{}: unexpected output", bin.display()))?;
-    let name = |q: &str| format!("raw cpu-pt {label} {size} {q}");
+    serde_json::from_slice(&out.stdout)
+        .with_context(|| format!("{}: unexpected output", bin.display()))
+}
+
+/// One backend's raw-rate cases, each named "raw BACKEND LABEL SIZE QUANTITY" and tagged by
+/// `tag`: its three measured frames (real, fixed costs only, trivial body) and four derived
+/// figures (quantity, unit, value), of which those lost in the machine's noise (None or not
+/// finite) are left out with a line on stderr.
+fn raw_cases(
+    prefix: &str,
+    tag: impl Fn(Case) -> Case,
+    frames: [(&str, f64); 3],
+    rates: [(&str, &str, Option<f64>); 4],
+) -> Vec<Case> {
+    let one =
+        |q: &str, unit: &str, v: f64| tag(Case::from_runs(format!("{prefix} {q}"), unit, vec![v]));
+    let mut cases: Vec<Case> = frames.iter().map(|&(q, v)| one(q, "s", v)).collect();
+    for (q, unit, v) in rates {
+        match v.filter(|v| v.is_finite()) {
+            Some(v) => cases.push(one(q, unit, v)),
+            None => eprintln!("bench: {prefix} {q}: not measurable in this run"),
+        }
+    }
+    cases
+}
+
+/// The cpu-pt backend's raw rates on one process (all cores): its real frame, setup rate
+/// (per-pixel body skipped) and fill rate (trivial body), in one run of `raster_rate`.
+fn raw_rates(root: &Path, label: &str, size: &str, frames: usize) -> Result<Vec<Case>> {
+    let bin = crate::bench::bin_dir(root).join("raster_rate");
+    let args = [
+        "--mesh",
+        label,
+        "--size",
+        size,
+        "--frames",
+        &frames.to_string(),
+    ];
+    let r: RateReport = run_report(&bin, &args.map(String::from))?;
     let tag = |c: Case| {
         c.param("data", label)
             .param("view", size)
@@ -452,25 +485,21 @@ fn raw_rates(root: &Path, label: &str, size: &str, frames: usize) -> Result<Vec<
             .param("trivial_fragments", r.trivial.fragments)
             .kind("render_breakdown")
     };
-    let one = |q: &str, unit: &str, v: f64| tag(Case::from_runs(name(q), unit, vec![v]));
-    let mut cases = vec![
-        one("real frame", "s", r.full.frame_s),
-        one("frame, body skipped", "s", r.skip.frame_s),
-        one("frame, trivial body", "s", r.trivial.frame_s),
-    ];
-    let rates = [
-        ("setup rate", "tets/s", r.setup_tets_per_s),
-        ("fill rate", "fragments/s", r.fill_fragments_per_s),
-        ("frame the raw rates predict", "s", r.raw_frame_s),
-        ("real / raw", "ratio", r.ratio_to_raw),
-    ];
-    for (q, unit, v) in rates {
-        match v.filter(|v| v.is_finite()) {
-            Some(v) => cases.push(one(q, unit, v)),
-            None => eprintln!("bench: raw cpu-pt {label} {size} {q}: not measurable in this run"),
-        }
-    }
-    Ok(cases)
+    Ok(raw_cases(
+        &format!("raw cpu-pt {label} {size}"),
+        tag,
+        [
+            ("real frame", r.full.frame_s),
+            ("frame, body skipped", r.skip.frame_s),
+            ("frame, trivial body", r.trivial.frame_s),
+        ],
+        [
+            ("setup rate", "tets/s", r.setup_tets_per_s),
+            ("fill rate", "fragments/s", r.fill_fragments_per_s),
+            ("frame the raw rates predict", "s", r.raw_frame_s),
+            ("real / raw", "ratio", r.ratio_to_raw),
+        ],
+    ))
 }
 
 /// `ray_rate --raw`'s report (`renderer::cpu_ray::rates::RateReport`, the fields shown).
@@ -518,22 +547,19 @@ fn raw_ray_rates(root: &Path, label: &str, size: &str, frames: usize) -> Result<
     }
     let bin = crate::bench::bin_dir(root).join("examples/ray_rate");
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let out = std::process::Command::new(&bin)
-        .args(["--raw", "--mesh", n, "--size", size, "--frames"])
-        .arg(frames.max(1).to_string())
-        .args(["--threads", &threads.to_string()])
-        .output()
-        .with_context(|| format!("cannot run {}", bin.display()))?;
-    if !out.status.success() {
-        bail!(
-            "{} failed: {}",
-            bin.display(),
-            String::from_utf8_lossy(&out.stderr).trim()
-        );
-    }
-    let r: RayRateReport = serde_json::from_slice(&out.stdout)
-        .with_context(|| format!("{}: unexpected output", bin.display()))?;
-    let name = |q: &str| format!("raw cpu-ray {label} {size} {q}");
+    let (frames, threads) = (frames.max(1).to_string(), threads.to_string());
+    let args = [
+        "--raw",
+        "--mesh",
+        n,
+        "--size",
+        size,
+        "--frames",
+        &frames,
+        "--threads",
+        &threads,
+    ];
+    let r: RayRateReport = run_report(&bin, &args.map(String::from))?;
     let tag = |c: Case| {
         c.param("data", label)
             .param("view", size)
@@ -547,25 +573,21 @@ fn raw_ray_rates(root: &Path, label: &str, size: &str, frames: usize) -> Result<
             .param("trivial_steps", r.trivial.steps)
             .kind("render_breakdown")
     };
-    let one = |q: &str, unit: &str, v: f64| tag(Case::from_runs(name(q), unit, vec![v]));
-    let mut cases = vec![
-        one("real frame", "s", r.full.frame_s),
-        one("frame, no walk", "s", r.skip.frame_s),
-        one("frame, trivial body", "s", r.trivial.frame_s),
-    ];
-    let rates = [
-        ("walk rate", "steps/s", r.walk_steps_per_s),
-        ("real walk rate", "steps/s", r.full_steps_per_s),
-        ("frame the raw rates predict", "s", r.raw_frame_s),
-        ("real / raw", "ratio", r.ratio_to_raw),
-    ];
-    for (q, unit, v) in rates {
-        match v.filter(|v| v.is_finite()) {
-            Some(v) => cases.push(one(q, unit, v)),
-            None => eprintln!("bench: raw cpu-ray {label} {size} {q}: not measurable in this run"),
-        }
-    }
-    Ok(cases)
+    Ok(raw_cases(
+        &format!("raw cpu-ray {label} {size}"),
+        tag,
+        [
+            ("real frame", r.full.frame_s),
+            ("frame, no walk", r.skip.frame_s),
+            ("frame, trivial body", r.trivial.frame_s),
+        ],
+        [
+            ("walk rate", "steps/s", r.walk_steps_per_s),
+            ("real walk rate", "steps/s", r.full_steps_per_s),
+            ("frame the raw rates predict", "s", r.raw_frame_s),
+            ("real / raw", "ratio", r.ratio_to_raw),
+        ],
+    ))
 }
 
 /// Write a 2×2 wall of `w × h` tiles (display ranks 0..3, so it needs 4 ranks or more).

@@ -477,34 +477,13 @@ fn ray_key(fg: &FrameGeom) -> RayKey {
 }
 
 /// One band's buffers and scratch, kept across frames.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 struct BandSlot {
     band: Band,
     keys: Vec<u64>,
     scratch: Vec<u64>,
     /// The rays `band.ray_len` holds, and the box it holds them for.
     rays: Option<(RayKey, GBox)>,
-}
-
-impl Default for BandSlot {
-    fn default() -> Self {
-        BandSlot {
-            band: Band {
-                x0: 0,
-                y0: 0,
-                w: 0,
-                h: 0,
-                rgba: Default::default(),
-                stop: Vec::new(),
-                surface: Vec::new(),
-                ray_len: Vec::new(),
-                fragments: 0,
-            },
-            keys: Vec::new(),
-            scratch: Vec::new(),
-            rays: None,
-        }
-    }
 }
 
 impl BandSlot {

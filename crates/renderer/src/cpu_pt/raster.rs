@@ -49,8 +49,9 @@ impl Default for RasterMode {
     }
 }
 
-/// The buffers of one band: rows `y0..y0 + h` and columns `x0..x0 + w` of the sample grid.
-#[derive(Debug)]
+/// The buffers of one band: rows `y0..y0 + h` and columns `x0..x0 + w` of the sample grid
+/// (empty by default).
+#[derive(Debug, Default)]
 pub struct Band {
     pub x0: i32,
     pub y0: i32,

@@ -10,7 +10,7 @@ use crate::cpu_pt::frame::FrameGeom;
 use crate::cpu_pt::raster::Band;
 
 /// The buffers of one band, kept across frames.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 pub(super) struct Slot {
     /// The opaque pass's buffers (stop, surface, ray lengths); cpu-pt's colour planes stay
     /// empty: cpu-ray composites into the tile image.
@@ -21,28 +21,6 @@ pub(super) struct Slot {
     pub entries: Vec<Entry>,
     pub grouped: SampleEntries,
     pub order: Vec<u32>,
-}
-
-impl Default for Slot {
-    fn default() -> Self {
-        Slot {
-            band: Band {
-                x0: 0,
-                y0: 0,
-                w: 0,
-                h: 0,
-                rgba: Default::default(),
-                stop: Vec::new(),
-                surface: Vec::new(),
-                ray_len: Vec::new(),
-                fragments: 0,
-            },
-            opaque: false,
-            entries: Vec::new(),
-            grouped: SampleEntries::default(),
-            order: Vec::new(),
-        }
-    }
 }
 
 impl Slot {
