@@ -190,41 +190,40 @@ fn parse_size(s: &str) -> Result<(u32, u32)> {
     Ok((w.parse()?, h.parse()?))
 }
 
-/// ParaView beside every render case of Tessera: each data set at `size` on `ranks`, and the
-/// first data set on the whole viewport of the `wall` (pvbatch drives no tiled wall).
-fn paraview_cases(
+/// ParaView's frame of `d` on `p` ranks at one `size` tile, named beside Tessera's.
+fn paraview_view_case(
     root: &Path,
-    labels: &[&'static str],
-    ranks: &[usize],
-    (size, frames, wall): (&str, usize, (u32, u32)),
+    d: &DataSet,
+    scene: &Result<crate::bench_paraview::Scene>,
+    p: usize,
+    (size, frames): (&str, usize),
     out: &mut Vec<Case>,
 ) {
-    let mut scenes = Vec::new();
-    for &label in labels {
-        let d = data_set(root, label);
-        let scene = crate::bench_paraview::scene(root, &d);
-        for &p in ranks {
-            let name = format!("render {label} {size} P={p} ParaView frame");
-            attempt(out, "render", &name, || {
-                let s = scene.as_ref().map_err(|e| anyhow::anyhow!("{e:#}"))?;
-                let tag = render_tag(&d, p);
-                paraview_case(
-                    root,
-                    &d,
-                    s,
-                    p,
-                    parse_size(size)?,
-                    frames,
-                    &tag,
-                    (&name, PV_HERE),
-                )
-            });
-        }
-        scenes.push((d, scene));
-    }
-    let Some((d, scene)) = scenes.first() else {
-        return;
-    };
+    let name = format!("render {} {size} P={p} ParaView frame", d.label);
+    attempt(out, "render", &name, || {
+        let s = scene.as_ref().map_err(|e| anyhow::anyhow!("{e:#}"))?;
+        let tag = render_tag(d, p);
+        paraview_case(
+            root,
+            d,
+            s,
+            p,
+            parse_size(size)?,
+            frames,
+            &tag,
+            (&name, PV_HERE),
+        )
+    });
+}
+
+/// ParaView's frame of the 2×2 wall of `wall` tiles: the whole wall viewport as one view.
+fn paraview_wall_case(
+    root: &Path,
+    d: &DataSet,
+    scene: &Result<crate::bench_paraview::Scene>,
+    (frames, wall): (usize, (u32, u32)),
+    out: &mut Vec<Case>,
+) {
     let whole = (2 * wall.0, 2 * wall.1);
     let name = format!(
         "render {} {} P={WALL_RANKS} ParaView frame",
@@ -613,8 +612,13 @@ pub fn render(root: &Path, quick: bool, out: &mut Vec<Case>) {
         )
     };
     let ranks: &[usize] = if quick { &[1, 2] } else { &[1, 2, 4] };
+    // ParaView side by side (never in --quick: its frames take minutes), each of its cases
+    // right after Tessera's of the same view and ranks, so that the machine's drift over the
+    // section (10-15% within an hour seen here) stays out of their ratio.
+    let paraview = !quick && crate::bench_paraview::side_by_side();
     for &label in labels {
         let d = data_set(root, label);
+        let scene = paraview.then(|| crate::bench_paraview::scene(root, &d));
         for &p in ranks {
             let name = format!("render {label} {size} P={p}");
             let mut picked = None;
@@ -642,6 +646,9 @@ pub fn render(root: &Path, quick: bool, out: &mut Vec<Case>) {
                     Ok(backend_cases(&name, &s))
                 });
             }
+            if let Some(scene) = &scene {
+                paraview_view_case(root, &d, scene, p, (size, frames), out);
+            }
         }
     }
     let label = labels[0];
@@ -653,9 +660,9 @@ pub fn render(root: &Path, quick: bool, out: &mut Vec<Case>) {
         let s = render_once(root, WALL_RANKS, &d, &view, frames, "wall")?;
         Ok(render_cases(label, &what, WALL_RANKS, &s))
     });
-    // Never in --quick: ParaView's frames take minutes.
-    if !quick && crate::bench_paraview::side_by_side() {
-        paraview_cases(root, labels, ranks, (size, frames, wall), out);
+    if paraview {
+        let scene = crate::bench_paraview::scene(root, &d);
+        paraview_wall_case(root, &d, &scene, (frames, wall), out);
         attach_paraview(out);
     }
     for &label in labels.iter().filter(|l| l.starts_with("synthetic:")) {
