@@ -338,7 +338,7 @@ pub fn run_suite(root: &Path, quick: bool, only: &[String], merge: bool) -> Resu
     });
     std::fs::create_dir_all(&dir)?;
     let path = dir.join(format!("{suite}.json"));
-    std::fs::write(&path, serde_json::to_string_pretty(&result)?)?;
+    write_whole(&path, serde_json::to_string_pretty(&result)?.as_bytes())?;
     if merge && !quick {
         merge_into_full(root, &result.cases)?;
         crate::plots::draw_all(root, &load_full(root)?.cases, &root.join("bench/plots"))?;
@@ -422,8 +422,18 @@ fn merge_into_full(root: &Path, fresh: &[Case]) -> Result<()> {
     full.cases.retain(|c| !kinds.contains(&c.kind.as_str()));
     full.cases.extend(fresh.into_iter().cloned());
     let path = root.join("bench/results/full.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&full)?)?;
+    write_whole(&path, serde_json::to_string_pretty(&full)?.as_bytes())?;
     Ok(())
+}
+
+/// Write `bytes` to `path` through a temporary file beside it and a rename, so that a reader
+/// at the same time (another merge) or an interrupted run never finds a partly written file.
+fn write_whole(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".part");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot replace {}", path.display()))
 }
 
 /// Regenerate BENCHMARKS.md from the full suite's results.
@@ -480,7 +490,7 @@ fn write_markdown(root: &Path) -> Result<()> {
         }
         md.push('\n');
     }
-    std::fs::write(root.join("BENCHMARKS.md"), md)?;
+    write_whole(&root.join("BENCHMARKS.md"), md.as_bytes())?;
     Ok(())
 }
 
