@@ -12,6 +12,7 @@ pub mod cpu_ray;
 pub mod imagecmp;
 pub mod isosurface;
 pub mod presets;
+pub mod rates;
 pub mod reference;
 pub mod scene;
 pub mod transfer;

@@ -7,18 +7,10 @@
 use super::raster::{PixelBody, RasterMode};
 use super::CpuPtBackend;
 use crate::backend::{Backend, FrameView, RenderError, RenderTimings};
+pub use crate::rates::RateOptions;
+use crate::rates::{per, ratio_to_raw, timed_frames};
 use crate::scene::Scene;
 use serde::Serialize;
-use std::time::Instant;
-
-/// How to measure.
-#[derive(Clone, Copy, Debug)]
-pub struct RateOptions {
-    /// Timed frames per body (after one warm-up frame each); the median is reported.
-    pub frames: usize,
-    /// Let the real body use SIMD.
-    pub simd: bool,
-}
 
 /// The frames of one per-pixel body.
 #[derive(Clone, Debug, Serialize)]
@@ -58,15 +50,6 @@ pub struct RateReport {
     pub ratio_to_raw: f64,
 }
 
-fn median(xs: &mut [f64]) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    match xs.len() {
-        0 => 0.0,
-        n if n % 2 == 1 => xs[n / 2],
-        n => 0.5 * (xs[n / 2 - 1] + xs[n / 2]),
-    }
-}
-
 fn run_body(
     b: &mut CpuPtBackend,
     scene: &Scene,
@@ -78,20 +61,8 @@ fn run_body(
         body,
         simd: opts.simd,
     });
-    b.render(scene, view)?;
-    let mut runs = Vec::with_capacity(opts.frames);
-    for _ in 0..opts.frames.max(1) {
-        let t = Instant::now();
-        let (_, timings) = b.render(scene, view)?;
-        runs.push((t.elapsed().as_secs_f64(), timings));
-    }
+    let (frame_s, timings) = timed_frames(opts.frames, || Ok(b.render(scene, view)?.1))?;
     let stats = b.last_stats();
-    let mut secs: Vec<f64> = runs.iter().map(|r| r.0).collect();
-    let frame_s = median(&mut secs);
-    let timings = runs
-        .iter()
-        .min_by(|a, b| (a.0 - frame_s).abs().total_cmp(&(b.0 - frame_s).abs()))
-        .map_or_else(RenderTimings::default, |r| r.1);
     Ok(BodyRun {
         body: match body {
             PixelBody::Full => "full",
@@ -122,7 +93,6 @@ pub fn measure(
         simd: opts.simd,
     });
     let (full, trivial, skip) = skip?;
-    let per = |n: u64, s: f64| if s > 0.0 { n as f64 / s } else { f64::INFINITY };
     let setup = per(skip.tets_drawn, skip.frame_s);
     let fill = per(trivial.fragments, trivial.frame_s - skip.frame_s);
     let raw_frame_s = full.tets_drawn as f64 / setup + full.fragments as f64 / fill;
@@ -138,11 +108,7 @@ pub fn measure(
         fill_fragments_per_s: fill,
         full_fragments_per_s: per(full.fragments, full.frame_s - skip.frame_s),
         raw_frame_s,
-        ratio_to_raw: if raw_frame_s > 0.0 {
-            full.frame_s / raw_frame_s
-        } else {
-            f64::NAN
-        },
+        ratio_to_raw: ratio_to_raw(full.frame_s, raw_frame_s),
         full,
         trivial,
         skip,

@@ -8,18 +8,10 @@
 use super::walk::WalkBody;
 use super::CpuRayBackend;
 use crate::backend::{Backend, FrameView, RenderError, RenderTimings};
+pub use crate::rates::RateOptions;
+use crate::rates::{per, ratio_to_raw, timed_frames};
 use crate::scene::Scene;
 use serde::Serialize;
-use std::time::Instant;
-
-/// How to measure.
-#[derive(Clone, Copy, Debug)]
-pub struct RateOptions {
-    /// Timed frames per body (after one warm-up frame each); the median is reported.
-    pub frames: usize,
-    /// Let the walk use AVX2.
-    pub simd: bool,
-}
 
 /// The frames of one body.
 #[derive(Clone, Debug, Serialize)]
@@ -67,15 +59,7 @@ fn run_body(
 ) -> Result<BodyRun, RenderError> {
     b.set_walk_body(body);
     b.set_simd(opts.simd);
-    b.render(scene, view)?;
-    let mut runs = Vec::with_capacity(opts.frames.max(1));
-    for _ in 0..opts.frames.max(1) {
-        let t = Instant::now();
-        let (_, timings) = b.render(scene, view)?;
-        runs.push((t.elapsed().as_secs_f64(), timings));
-    }
-    runs.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (frame_s, timings) = runs[runs.len() / 2];
+    let (frame_s, timings) = timed_frames(opts.frames, || Ok(b.render(scene, view)?.1))?;
     let s = b.last_stats();
     Ok(BodyRun {
         body: match body {
@@ -106,7 +90,6 @@ pub fn measure(
     b.set_simd(before.simd);
     let [full, trivial, skip] = runs;
     let (full, trivial, skip) = (full?, trivial?, skip?);
-    let per = |n: u64, s: f64| if s > 0.0 { n as f64 / s } else { f64::INFINITY };
     let walk = per(trivial.steps, trivial.frame_s - skip.frame_s);
     let raw_frame_s = skip.frame_s + full.steps as f64 / walk;
     Ok(RateReport {
@@ -119,11 +102,7 @@ pub fn measure(
         walk_steps_per_s: walk,
         full_steps_per_s: per(full.steps, full.frame_s - skip.frame_s),
         raw_frame_s,
-        ratio_to_raw: if raw_frame_s > 0.0 {
-            full.frame_s / raw_frame_s
-        } else {
-            f64::NAN
-        },
+        ratio_to_raw: ratio_to_raw(full.frame_s, raw_frame_s),
         full,
         trivial,
         skip,
