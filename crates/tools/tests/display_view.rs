@@ -559,8 +559,10 @@ fn losing_the_x_server_ends_view_without_a_hang() {
 /// The lines of `stderr` outside mpirun's boxed notices, less Xlib's complaint about requests
 /// queued on a connection it already knows is dead ("Xlib: request N length L would exceed
 /// buffer size."): that one only says the process went on a moment after the loss (seen once in
-/// a loaded CI run, never in isolation); Xlib's own exit message, which the lost-connection path
-/// replaces, is still caught.
+/// a loaded CI run, never in isolation), and less the warning mpirun's event library prints when
+/// it tears down a socket that a killed rank already closed ("[warn] Epoll MOD(1) on fd N failed.
+/// ...: Bad file descriptor", seen once in CI). Xlib's own exit message, which the
+/// lost-connection path replaces, is still caught.
 fn own_lines(stderr: &str) -> Vec<&str> {
     let mut in_box = false;
     stderr
@@ -572,7 +574,9 @@ fn own_lines(stderr: &str) -> Vec<&str> {
             }
             let dead_queue =
                 l.starts_with("Xlib: request ") && l.ends_with("would exceed buffer size.");
-            !in_box && !l.trim().is_empty() && !dead_queue
+            let mpirun_teardown =
+                l.starts_with("[warn] Epoll ") && l.ends_with("Bad file descriptor");
+            !in_box && !l.trim().is_empty() && !dead_queue && !mpirun_teardown
         })
         .collect()
 }
