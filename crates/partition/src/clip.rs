@@ -6,7 +6,8 @@
 //! or 3+3 tets, or 1+1 / 1+2 when vertices lie on the plane, and a cell cut by several planes
 //! typically fewer than clipping the tets of each cut again. A triangle is cut 1+2 or 1+1, a
 //! segment 1+1. A vertex counts as on the plane when it is within [`SNAP_REL`] of the piece's
-//! extent across the plane, so no piece thinner than that appears. Vertices are never moved: the
+//! extent across the plane, or within [`SNAP_F32`] of its own coordinates (what f32 can tell
+//! apart), so no piece thinner than that appears. Vertices are never moved: the
 //! pieces tile the input cell exactly (volume is conserved to rounding) and stick out of their box
 //! by at most that tolerance. Faces are split by the minimum-vertex rule (a fan from the smallest
 //! vertex, ordered by position, so each quad's diagonal goes through it), so neighbouring cells
@@ -22,6 +23,28 @@ use poly::{Poly, PolyClipper};
 
 /// Relative tolerance for "on the plane": a fraction of a piece's extent across the plane.
 pub const SNAP_REL: f64 = 1e-7;
+
+/// Also on the plane: a vertex within this fraction of its own largest coordinate (eight f32
+/// ulps). The renderers hold positions in f32, where a cut point that close to a vertex
+/// collapses onto it and leaves a flat or inverted sliver; a plane through a mesh's vertices
+/// (`fewest-crossings`) meets many vertices that float noise put just off it (a cylinder's
+/// x = -4e-7 beside x = 0).
+pub const SNAP_F32: f64 = 8.0 * f32::EPSILON as f64;
+
+/// −1, 0 (on the plane) or +1 for vertex `v` against `p[axis] = value`, `tol` being the
+/// piece's own tolerance ([`SNAP_REL`] of its extent).
+#[inline]
+fn side(v: &Vert, axis: usize, value: f64, tol: f64) -> i8 {
+    let d = v.pos[axis] - value;
+    let tol = tol.max(SNAP_F32 * v.pos.abs().max_element());
+    if d < -tol {
+        -1
+    } else if d > tol {
+        1
+    } else {
+        0
+    }
+}
 
 /// A vertex of a piece: position, barycentric weights in the input cell, and an id that is
 /// `< arity` for the input cell's own corners.
@@ -113,14 +136,7 @@ fn sides(piece: &[Vert], axis: usize, value: f64) -> [i8; 4] {
     let tol = SNAP_REL * (hi - lo);
     let mut s = [0i8; 4];
     for (si, v) in s.iter_mut().zip(piece) {
-        let d = v.pos[axis] - value;
-        *si = if d < -tol {
-            -1
-        } else if d > tol {
-            1
-        } else {
-            0
-        };
+        *si = side(v, axis, value, tol);
     }
     s
 }

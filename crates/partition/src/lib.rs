@@ -101,9 +101,10 @@ pub struct PartitionStats {
 /// The result of [`partition`] on one rank.
 #[derive(Clone, Debug)]
 pub struct Partitioned {
-    /// Whole tets inside [`Self::my_box`] (within [`clip::SNAP_REL`] of each cell's size), with
-    /// the input's point arrays interpolated and cell arrays copied. `source_cells` is the sum
-    /// of the input's `source_cells` over all ranks (what the opacity unit distance needs).
+    /// Whole tets inside [`Self::my_box`] (within [`clip::SNAP_REL`] of each cell's size or
+    /// [`clip::SNAP_F32`] of its coordinates), with the input's point arrays interpolated and
+    /// cell arrays copied. `source_cells` is the sum of the input's `source_cells` over all
+    /// ranks (what the opacity unit distance needs).
     pub mesh: TetMesh,
     /// Triangles and lines clipped to [`Self::my_box`].
     pub surface: Surface,

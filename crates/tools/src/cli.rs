@@ -130,6 +130,15 @@ pub enum CutRule {
     FewestCrossings,
 }
 
+impl From<CutRule> for partition::CutRule {
+    fn from(c: CutRule) -> Self {
+        match c {
+            CutRule::Median => partition::CutRule::Median,
+            CutRule::FewestCrossings => partition::CutRule::FewestCrossings,
+        }
+    }
+}
+
 /// Options of every command that reads a mesh.
 #[derive(Args, Debug, Clone, Default)]
 pub struct InputArgs {
@@ -257,6 +266,10 @@ pub struct RenderArgs {
     pub si_strategy: SiStrategy,
     #[arg(long)]
     pub radix_k: Option<usize>,
+    /// The kd-tree's cut rule for the ranks' pieces: fewest-crossings (fewer clipped tets and
+    /// closer balance on the real meshes) or the paper's median.
+    #[arg(long, value_enum, default_value_t = CutRule::FewestCrossings)]
+    pub cut: CutRule,
     /// Rendering backend; `--backend help` lists them.
     #[arg(long, default_value = "auto")]
     pub backend: String,

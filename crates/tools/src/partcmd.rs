@@ -42,10 +42,7 @@ pub fn run(
         comm,
         crate::progress::while_busy("reading", || mesh::read::read_share(&src, rank, size)),
     )?;
-    let rule = match cut {
-        CutRule::Median => partition::CutRule::Median,
-        CutRule::FewestCrossings => partition::CutRule::FewestCrossings,
-    };
+    let rule = partition::CutRule::from(cut);
     let rows = phase(
         comm,
         crate::progress::while_busy("partitioning", || {

@@ -315,7 +315,7 @@ impl<'c> Session<'c> {
                         comm,
                         local,
                         surface,
-                        &partition::PartitionOptions::default(),
+                        &partition::PartitionOptions { rule: a.cut.into() },
                     );
                     let parted = phase(comm, parted)?;
                     let partition_s = t0.elapsed().as_secs_f64();

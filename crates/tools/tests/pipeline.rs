@@ -264,3 +264,57 @@ fn saved_partition_renders_like_the_mesh() {
         );
     }
 }
+
+/// The ranks' pieces follow `--cut`: by default the fewest-crossings kd-tree, with `--cut
+/// median` the paper's; the tets after clipping match `tessera partition`'s figures for the
+/// same rule and 3 regions exactly.
+#[test]
+fn render_pieces_follow_the_cut_rule() {
+    let mesh = data("heated-disk/disk_out_ref.ex2");
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pipeline-cut");
+    let partitioned = |rule: Option<&str>| -> u64 {
+        let stats = dir.join(format!("stats-{}.json", rule.unwrap_or("default")));
+        let (s, o) = (stats.to_string_lossy(), dir.join("out"));
+        let o = o.to_string_lossy();
+        let mut args = vec![&mesh as &str, "--size", "48x48", "--stats", &s, "--out", &o];
+        if let Some(r) = rule {
+            args.extend(["--cut", r]);
+        }
+        tests::mpirun_ok(
+            3,
+            TESSERA,
+            &["render"].iter().chain(&args).copied().collect::<Vec<_>>(),
+            Duration::from_secs(60),
+        );
+        let text = std::fs::read_to_string(&stats).expect("stats JSON");
+        let v: serde_json::Value = serde_json::from_str(&text).expect("parse stats");
+        v["tets_partitioned"].as_u64().expect("tets_partitioned")
+    };
+    let table = |rule: &str| -> u64 {
+        let out = tests::mpirun_ok(
+            1,
+            TESSERA,
+            &[
+                "partition",
+                &mesh,
+                "--regions",
+                "3",
+                "--cut",
+                rule,
+                "--json",
+            ],
+            Duration::from_secs(60),
+        );
+        let v: serde_json::Value = serde_json::from_str(&out).expect("partition JSON");
+        v["rows"][0]["tets"].as_u64().expect("tets")
+    };
+    let (fewest, median) = (table("fewest-crossings"), table("median"));
+    // Heated disk, 3 regions: 52283 and 61492 tets when this test was written.
+    assert!(
+        fewest < median,
+        "fewest-crossings {fewest} vs median {median}"
+    );
+    assert_eq!(partitioned(None), fewest);
+    assert_eq!(partitioned(Some("median")), median);
+    assert_eq!(partitioned(Some("fewest-crossings")), fewest);
+}

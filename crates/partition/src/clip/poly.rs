@@ -103,7 +103,7 @@ impl PolyClipper {
         }
         let (mut neg, mut pos) = (false, false);
         for &i in &poly.idx {
-            let s = side_of(pool[i as usize].pos[axis] - value, tol);
+            let s = super::side(&pool[i as usize], axis, value, tol);
             side[i as usize] = s;
             neg |= s < 0;
             pos |= s > 0;
@@ -221,17 +221,6 @@ impl PolyClipper {
                 emit([top, at(0), at(k), at(k + 1)]);
             }
         }
-    }
-}
-
-/// −1, 0 (within `tol` of the plane) or +1 for a signed distance `d`.
-fn side_of(d: f64, tol: f64) -> i8 {
-    if d < -tol {
-        -1
-    } else if d > tol {
-        1
-    } else {
-        0
     }
 }
 

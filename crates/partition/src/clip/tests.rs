@@ -341,3 +341,37 @@ fn pieces_of_neighbouring_cells_share_their_faces() {
         );
     }
 }
+
+/// A plane through mesh vertices meets vertices that float noise put just off it (heated
+/// disk: x = -4e-7 beside x = 0 at |y| ≈ 3.8). They count as on the plane, so no cut point
+/// lands within f32's reach of them and no sliver comes out; a vertex clearly off the plane is
+/// still cut.
+#[test]
+fn vertices_within_f32_noise_of_the_plane_are_on_it() {
+    let near = DVec3::new(-4e-7, -3.81, 1.12);
+    let ps = [
+        near,
+        DVec3::new(-0.66, -3.75, 1.72),
+        DVec3::new(0.5, -3.6, 1.7),
+        DVec3::new(0.2, -3.2, 1.3),
+    ];
+    let h = clip_once(&ps, 0, 0.0);
+    let vol = vol6(&corners(&ps)).abs();
+    let pieces = h.lower.chunks_exact(4).chain(h.upper.chunks_exact(4));
+    let mut total = 0.0;
+    for t in pieces {
+        let v = vol6(t).abs();
+        assert!(
+            v > 1e-3 * vol,
+            "a sliver of {v:e} against the tet's {vol:e}"
+        );
+        total += v;
+    }
+    assert!((total - vol).abs() <= 1e-12 * vol, "{total} vs {vol}");
+    // One cut edge fewer than with `near` moved 1e-4 off the plane: 1 + 2 tets, not 1 + 3 or 3 + 3.
+    assert_eq!(h.lower.len() / 4 + h.upper.len() / 4, 3);
+    let mut off = ps;
+    off[0].x = -1e-4;
+    let h = clip_once(&off, 0, 0.0);
+    assert!(h.lower.len() / 4 + h.upper.len() / 4 > 3);
+}
