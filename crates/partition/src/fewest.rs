@@ -1,11 +1,13 @@
 //! The `--cut fewest-crossings` rule: for each region, among axis planes on any of the three
 //! axes whose split of the cells (by centroid) is within [`BALANCE_SLACK`] of the median's,
-//! the one whose clipping adds the fewest tets.
+//! the one that leaves the more loaded side lightest, counting the tets its clipping adds
+//! (half on each side): fewer crossings win where they outweigh the imbalance they bring
+//! ([`larger_share`]).
 //!
 //! The cost of a plane is the tets its clipping adds (3 for a cell it splits 1 + 3, 5 for
 //! 2 + 2, 1 or 2 where corners lie on it): a plane through a layer of vertices may cut nothing,
 //! one between layers splits its cells 2 + 2. The median's own cut is a candidate too, so the
-//! rule never adds more at a level than the median would.
+//! rule never leaves a level's more loaded side heavier than the median would.
 //!
 //! Passes over the region's cells, each followed by one collective for all regions of a level:
 //! two centroid histograms per axis (the whole range, then the window found there) locate the
@@ -120,9 +122,10 @@ pub(crate) fn fewest_crossing_cuts(
     let mut at = 0usize;
     let mut chosen = Vec::with_capacity(wants.len());
     for (j, w) in wants.iter().enumerate() {
-        let mut best: Option<(u64, u64, usize, f64)> = None;
+        let mut best: Option<(f64, u64, usize, f64)> = None;
         let mut closest: Option<(u64, usize, f64)> = None;
         let slack = (BALANCE_SLACK * w.n as f64).max(1.0);
+        let load = |below: u64, added: u64| larger_share(w.n, w.below, below, added);
         for axis in 0..3 {
             let ps = &planes[3 * j + axis];
             let m = ps.len();
@@ -133,12 +136,14 @@ pub(crate) fn fewest_crossing_cuts(
                 if closest.is_none_or(|c| off < c.0) {
                     closest = Some((off, axis, p));
                 }
-                if off as f64 <= slack && best.is_none_or(|b| (added[i], off) < (b.0, b.1)) {
-                    best = Some((added[i], off, axis, p));
+                let cost = load(below[i], added[i]);
+                let better = best.is_none_or(|b| (cost, off) < (b.0, b.1));
+                if off as f64 <= slack && better {
+                    best = Some((cost, off, axis, p));
                 }
             }
         }
-        let median_cost = hist[at];
+        let median_cost = load(w.below, hist[at]);
         at += 1;
         chosen.push(if w.n == 0 {
             None
@@ -153,6 +158,20 @@ pub(crate) fn fewest_crossing_cuts(
         });
     }
     Ok(chosen)
+}
+
+/// The load of the more loaded side of a cut, per unit of its share: the region's `n` tets,
+/// `target` of them meant to go below, `below` going below and `added` more made by clipping
+/// (half counted on each side). A plane that clips fewer tets wins only where that outweighs
+/// the imbalance it brings; where the target is one-sided, the tets added alone.
+fn larger_share(n: u64, target: u64, below: u64, added: u64) -> f64 {
+    if target == 0 || target >= n {
+        return added as f64;
+    }
+    let half = 0.5 * added as f64;
+    let lower = (below as f64 + half) / target as f64;
+    let upper = ((n - below.min(n)) as f64 + half) / (n - target) as f64;
+    lower.max(upper)
 }
 
 /// Per region and axis, the part of `within` whose planes split within the slack, from a
@@ -217,4 +236,25 @@ fn refine(
             out
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::larger_share;
+
+    #[test]
+    fn fewer_crossings_win_only_where_they_outweigh_the_imbalance() {
+        // 1000 tets, 500 meant to go below; the median's cut adds 100.
+        let median = larger_share(1000, 500, 500, 100);
+        assert_eq!(median, 1.1);
+        // 10 tets off and no clipping: lighter.
+        assert!(larger_share(1000, 500, 510, 0) < median);
+        // 20 off for one tet fewer (synthetic grids): heavier.
+        assert!(larger_share(1000, 500, 520, 99) > median);
+        // A 1 : 2 split (3 regions) measures each side by its share.
+        assert_eq!(larger_share(900, 300, 300, 0), 1.0);
+        assert!((larger_share(900, 300, 330, 0) - 1.1).abs() < 1e-12);
+        // A one-sided target counts the added tets alone.
+        assert_eq!(larger_share(10, 0, 0, 7), 7.0);
+    }
 }

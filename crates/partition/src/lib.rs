@@ -42,8 +42,9 @@ pub enum CutRule {
     /// The paper's rule: the median centroid, an exact count split.
     #[default]
     Median,
-    /// Among planes on any axis whose split is within 2% of the median's, the one whose
-    /// clipping adds the fewest tets (the median's own cut among them).
+    /// Among planes on any axis whose split is within 2% of the median's (the median's own
+    /// cut among them), the one leaving the more loaded side lightest, the tets its clipping
+    /// adds counted: fewer crossings where they outweigh the imbalance.
     FewestCrossings,
 }
 

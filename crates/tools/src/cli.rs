@@ -62,7 +62,8 @@ pub enum Cmd {
         /// Region counts, e.g. 1,2,4,8.
         #[arg(long, value_delimiter = ',', required = true)]
         regions: Vec<usize>,
-        /// The cut rule: the paper's median, or the plane crossing the fewest cells near it.
+        /// The cut rule: the paper's median, or the plane near it whose heavier side, clipped
+        /// tets counted, is lightest.
         #[arg(long, value_enum, default_value_t = CutRule::Median)]
         cut: CutRule,
         /// Print tessera.partition/1 JSON.

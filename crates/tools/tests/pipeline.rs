@@ -309,7 +309,7 @@ fn render_pieces_follow_the_cut_rule() {
         v["rows"][0]["tets"].as_u64().expect("tets")
     };
     let (fewest, median) = (table("fewest-crossings"), table("median"));
-    // Heated disk, 3 regions: 52283 and 61492 tets when this test was written.
+    // Heated disk, 3 regions: 44832 (no cell clipped) and 61492 tets when this was written.
     assert!(
         fewest < median,
         "fewest-crossings {fewest} vs median {median}"
