@@ -16,8 +16,10 @@ use std::sync::atomic::{AtomicU32, Ordering};
 /// Neighbour index of a boundary face.
 pub const BOUNDARY: u32 = u32::MAX;
 
-/// Relative size below which a tet counts as degenerate: det² ≤ DEGENERATE·|e1|²|e2|²|e3|²
-/// (a volume under a millionth of the box of its edges: flat up to f32 rounding).
+/// Relative size below which a tet counts as degenerate: det² ≤ DEGENERATE·l⁶, l its longest
+/// edge (a volume under a millionth of the cube of that edge: flat up to f32 rounding). The
+/// longest edge, not the edges at one corner: a needle whose corner pair nearly coincides
+/// passes a corner test but its planes, in f32, bound nothing.
 const DEGENERATE: f64 = 1e-12;
 
 /// One tet as the walk reads it (96 bytes). Face k is opposite vertex k; planes are stored
@@ -93,8 +95,10 @@ fn record(points: &[[f32; 3]], scalars: &[f32], t: &[u32; 4], origin: DVec3) -> 
     let (e1, e2, e3) = (p[1] - p[0], p[2] - p[0], p[3] - p[0]);
     let (c23, c31, c12) = (e2.cross(e3), e3.cross(e1), e1.cross(e2));
     let det = e1.dot(c23);
-    let scale2 = e1.length_squared() * e2.length_squared() * e3.length_squared();
-    if !det.is_finite() || det * det <= DEGENERATE * scale2 {
+    let longest2 = [e1, e2, e3, p[2] - p[1], p[3] - p[1], p[3] - p[2]]
+        .iter()
+        .fold(0.0f64, |m, e| m.max(e.length_squared()));
+    if !det.is_finite() || det * det <= DEGENERATE * longest2 * longest2 * longest2 {
         return None;
     }
     let s: [f64; 4] = std::array::from_fn(|k| f64::from(scalars[t[k] as usize]));
@@ -322,5 +326,25 @@ mod tests {
         assert_eq!(t.valid, [true, true, true, true, true, true, false, false]);
         assert_eq!(t.boundary.len(), 12);
         assert!(t.tets[6].nbr.iter().all(|&n| n == BOUNDARY));
+    }
+
+    /// A needle from a kd cut of heated disk: corners 0 and 1 are 3.4e-21 apart (near y = 0,
+    /// where f32 resolves that), so its corner-0 edges give a fair shape while its volume is
+    /// 1e-22 of its longest edge cubed. It is degenerate; a thin tet of fair shape is not.
+    #[test]
+    fn a_needle_with_nearly_coincident_corners_is_degenerate() {
+        let points = vec![
+            [-5.362, 4.228_562e-14, 1.121_112_5],
+            [-5.362, 4.228_562_3e-14, 1.121_112_5],
+            [-4.898_434, -0.863_726, 0.549_116_4],
+            [-4.974, 5.694_056e-14, 0.549_116_4],
+            [-4.974, 0.01, 0.6],
+        ];
+        let scalars = vec![0.0, 1.0, 2.0, 3.0, 4.0];
+        assert_ne!(points[0][1], points[1][1], "the corners must differ in f32");
+        let tets = vec![[0, 1, 2, 3], [0, 2, 3, 4]];
+        let t = Topology::build(&points, &scalars, &tets);
+        assert_eq!(t.valid, [false, true]);
+        assert_eq!(t.degenerate, 1);
     }
 }

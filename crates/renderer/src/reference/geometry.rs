@@ -25,13 +25,19 @@ pub struct TetRec {
 pub const NUDGE: DVec3 = DVec3::new(0.5773502691896258, 0.6180339887498949, 0.5345224838248488);
 
 /// Builds the record of the tet with global point indices `ids`, points `p` and scalars `s`,
-/// or None for a degenerate (flat) one, which holds no volume.
+/// or None for a degenerate one, which holds no volume: |6·volume| ≤ 1e-12 · (longest edge)³,
+/// as `tessera info` counts them. Measured against the longest edge, not the edges at one
+/// corner, so that a needle whose corner pair nearly coincides (two points 1e-21 apart at a
+/// kd cut, seen in a partition) counts as flat too: its face planes bound no closed region in
+/// floating point, and a ray through its screen box would take an endless segment.
 pub fn tet_record(ids: [u32; 4], p: [DVec3; 4], s: [f64; 4]) -> Option<TetRec> {
     let (e1, e2, e3) = (p[1] - p[0], p[2] - p[0], p[3] - p[0]);
     let (c23, c31, c12) = (e2.cross(e3), e3.cross(e1), e1.cross(e2));
     let det = e1.dot(c23);
-    let scale = e1.length() * e2.length() * e3.length();
-    if det.abs().is_nan() || det.abs() <= 1e-12 * scale {
+    let longest = [e1, e2, e3, p[2] - p[1], p[3] - p[1], p[3] - p[2]]
+        .iter()
+        .fold(0.0f64, |m, e| m.max(e.length()));
+    if det.abs().is_nan() || det.abs() <= 1e-12 * longest.powi(3) {
         return None;
     }
     // solve e_k·grad = s_k − s_0 (k = 1, 2, 3) by Cramer's rule
@@ -302,6 +308,34 @@ mod tests {
         let o = DVec3::new(0.5, 0.5, 5.0);
         let hits = [a.intersect(o, -DVec3::Z), b.intersect(o, -DVec3::Z)];
         assert_eq!(hits.iter().flatten().count(), 1, "{hits:?}");
+    }
+
+    /// A needle from a kd cut of heated disk (corners 0 and 1 are 3.4e-21 apart): its planes
+    /// bound no closed region in floating point, and it held an endless segment for every ray
+    /// through its screen box. It counts as flat; a fair thin tet does not.
+    #[test]
+    fn a_needle_with_nearly_coincident_corners_is_flat() {
+        let p = [
+            DVec3::new(
+                -5.361999988555908,
+                4.228561945041065e-14,
+                1.1211124658584595,
+            ),
+            DVec3::new(
+                -5.361999988555908,
+                4.228562283854244e-14,
+                1.1211124658584595,
+            ),
+            DVec3::new(-4.898433685302734, -0.863726019859314, 0.5491163730621338),
+            DVec3::new(
+                -4.973999977111816,
+                5.694056337546272e-14,
+                0.5491163730621338,
+            ),
+        ];
+        assert!(tet_record([0, 1, 2, 3], p, [0.0, 1.0, 2.0, 3.0]).is_none());
+        let thin = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(0.3, 0.3, 1e-4)];
+        assert!(tet_record([0, 1, 2, 3], thin, [0.0; 4]).is_some());
     }
 
     #[test]
