@@ -17,7 +17,9 @@ use std::path::PathBuf;
                        TESSERA_MPI_WAIT=auto|sleep|block   how a rank waits for MPI (sleep: gives its \
                        core away; auto sleeps when a host's ranks run more threads than it has cores)\n  \
                        TESSERA_MPI_SHM=off                 no shared-memory transport between ranks on \
-                       one host"
+                       one host\n  \
+                       TESSERA_BIND=auto|keep              auto: a rank the MPI launcher bound so that \
+                       the host's cores sit idle runs on all of them; keep: leave the binding"
 )]
 pub struct Cli {
     #[command(subcommand)]

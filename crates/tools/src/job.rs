@@ -16,6 +16,12 @@ pub struct Collective(pub PhaseError);
 /// for every rank).
 pub const THREADS_ENV: &str = "TESSERA_THREADS";
 
+/// The environment variable that says what to do with the MPI launcher's CPU binding: `auto`
+/// (the default) widens a rank's affinity to every core of the host when the binding leaves
+/// cores idle (Open MPI binds each rank to one core when it starts two ranks or fewer, so one
+/// rank on a 2-core host rendered on half of it); `keep` leaves the binding as it is.
+pub const BIND_ENV: &str = "TESSERA_BIND";
+
 /// How many worker threads each rank runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Threads {
@@ -78,7 +84,23 @@ pub fn start_mpi() -> Result<MpiComm> {
     // A bad setting is reported once, collectively, after MPI started; every rank stops.
     let threads = Threads::from_env();
     let local = crate::launch::env_local_size();
-    let cores = host_cores();
+    let keep = match std::env::var(BIND_ENV).as_deref() {
+        Ok("keep") => Ok(true),
+        Ok("auto") | Err(_) => Ok(false),
+        Ok(v) => Err(anyhow::anyhow!(
+            "{BIND_ENV} must be `auto` or `keep`, got {v:?}"
+        )),
+    };
+    let mut cores = host_cores();
+    if widens(
+        local,
+        cores,
+        online_cores(),
+        keep.as_ref().is_ok_and(|k| !k),
+    ) {
+        widen_affinity();
+        cores = host_cores();
+    }
     let per_rank = threads.as_ref().map_or(1, |t| t.per_rank(local, cores));
     if local > 1
         && local * per_rank > cores
@@ -89,6 +111,7 @@ pub fn start_mpi() -> Result<MpiComm> {
     }
     let comm = MpiComm::init().map_err(|e| anyhow::anyhow!("cannot start MPI: {e}"))?;
     comm::phase::install_panic_abort(comm.rank());
+    phase(&comm, keep)?;
     phase(&comm, threads)?;
     // An already-built global pool (a second call in one process) keeps its size.
     let _ = rayon::ThreadPoolBuilder::new()
@@ -102,6 +125,33 @@ fn host_cores() -> usize {
     std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1)
+}
+
+/// The host's online cores (whatever this process is bound to).
+fn online_cores() -> usize {
+    // SAFETY: sysconf reads a system constant.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    usize::try_from(n).unwrap_or(1).max(1)
+}
+
+/// Whether the `local` ranks of this host, bound to `mask` cores each of its `online`, leave
+/// cores idle that widening (when `allowed`) would give them.
+fn widens(local: usize, mask: usize, online: usize, allowed: bool) -> bool {
+    allowed && mask < online && local.max(1) * mask < online
+}
+
+/// Lets this process (and the threads it starts from now on) run on every core the kernel
+/// allows it (the container's cpuset still applies); on failure the binding stays.
+fn widen_affinity() {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET stays within its size, and
+    // sched_setaffinity only reads the set.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for cpu in 0..libc::CPU_SETSIZE as usize {
+            libc::CPU_SET(cpu, &mut set);
+        }
+        let _ = libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+    }
 }
 
 /// End a phase: every rank's `local` result is checked collectively; on any failure rank 0
@@ -124,6 +174,19 @@ pub fn phase<T, E: std::fmt::Display>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_binding_that_leaves_cores_idle_is_widened() {
+        // One rank bound to 1 of 2 cores (Open MPI's default for -np 1 and 2): widened.
+        assert!(widens(1, 1, 2, true));
+        // Two ranks bound to a core each fill the host: kept.
+        assert!(!widens(2, 1, 2, true));
+        // Two ranks on one socket each of a 64-core host: widened; unbound: nothing to do.
+        assert!(widens(2, 16, 64, true));
+        assert!(!widens(1, 64, 64, true));
+        // TESSERA_BIND=keep.
+        assert!(!widens(1, 1, 2, false));
+    }
 
     #[test]
     fn threads_per_rank_for_each_choice() {
