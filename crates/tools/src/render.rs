@@ -711,6 +711,7 @@ pub fn run_pipeline(
         tets_per_s: tets_in as f64 / median_frame_s,
         frames,
         backend: backend_name,
+        threads: rayon::current_num_threads(),
     };
     if let Some(p) = &a.stats {
         let w = if rank == 0 {

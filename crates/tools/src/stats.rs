@@ -17,6 +17,8 @@ pub struct Stats {
     pub median_frame_s: f64,
     pub tets_per_s: f64,
     pub backend: String,
+    /// Rank 0's worker threads (beyond DESIGN.md's schema).
+    pub threads: usize,
 }
 
 /// One frame: times the slowest rank's, bytes summed over the ranks.

@@ -318,3 +318,54 @@ fn render_pieces_follow_the_cut_rule() {
     assert_eq!(partitioned(Some("median")), median);
     assert_eq!(partitioned(Some("fewest-crossings")), fewest);
 }
+
+/// Open MPI binds a lone rank to one core; `TESSERA_BIND=auto` (the default) widens it to the
+/// host's cores and sizes the worker pool to them, `keep` leaves one core and one thread.
+#[test]
+fn a_rank_bound_to_one_core_widens_unless_told_to_keep() {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pipeline-bind");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let threads = |bind: &str| -> u64 {
+        let stats = dir.join(format!("stats-{bind}.json"));
+        let out = Command::new("timeout")
+            .args(["-k", "5", "60", "mpirun", "-np", "1", "--bind-to", "core"])
+            .args(["-x", &format!("TESSERA_BIND={bind}")])
+            .arg(TESSERA)
+            .args(["render", "synthetic:6", "--size", "32x32", "--stats"])
+            .arg(&stats)
+            .envs(tests::MPI_ENV)
+            .output()
+            .expect("run mpirun");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&stats).expect("stats")).expect("JSON");
+        v["threads"].as_u64().expect("threads")
+    };
+    assert_eq!(threads("keep"), 1);
+    assert_eq!(threads("auto"), cores as u64);
+    let (code, err) = {
+        let out = Command::new("timeout")
+            .args(["60", TESSERA, "render", "synthetic:4", "--size", "16x16"])
+            .env("TESSERA_BIND", "loose")
+            .envs(tests::MPI_ENV)
+            .output()
+            .expect("run tessera");
+        (
+            out.status.code(),
+            (),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    assert_ne!(code, Some(0));
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(
+        lines[0].contains("TESSERA_BIND") && lines[0].contains("\"loose\""),
+        "{err}"
+    );
+}
