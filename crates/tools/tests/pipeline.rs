@@ -357,7 +357,6 @@ fn a_rank_bound_to_one_core_widens_unless_told_to_keep() {
             .expect("run tessera");
         (
             out.status.code(),
-            (),
             String::from_utf8_lossy(&out.stderr).into_owned(),
         )
     };
