@@ -178,6 +178,18 @@ impl Plane {
     }
 }
 
+/// The squared length of the longest of a tet's six edges: the scale that degenerate-tet tests
+/// (`tessera info`, the reference, cpu-ray) measure a volume against.
+pub fn longest_edge_squared(p: &[DVec3; 4]) -> f64 {
+    let mut l2: f64 = 0.0;
+    for a in 0..4 {
+        for b in a + 1..4 {
+            l2 = l2.max(p[a].distance_squared(p[b]));
+        }
+    }
+    l2
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -149,12 +149,7 @@ pub fn volume_counts(m: &TetMesh) -> (u64, u64) {
         .into_par_iter()
         .map(|t| {
             let p = m.tets[t].map(|i| m.points[i as usize]);
-            let mut l2: f64 = 0.0;
-            for a in 0..4 {
-                for b in a + 1..4 {
-                    l2 = l2.max(p[a].distance_squared(p[b]));
-                }
-            }
+            let l2 = geom::longest_edge_squared(&p);
             let eps = 1e-12 * l2 * l2.sqrt();
             let v = m.tet_volume(t);
             ((v.abs() <= eps) as u64, (v < -eps) as u64)

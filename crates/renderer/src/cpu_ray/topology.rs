@@ -95,9 +95,7 @@ fn record(points: &[[f32; 3]], scalars: &[f32], t: &[u32; 4], origin: DVec3) -> 
     let (e1, e2, e3) = (p[1] - p[0], p[2] - p[0], p[3] - p[0]);
     let (c23, c31, c12) = (e2.cross(e3), e3.cross(e1), e1.cross(e2));
     let det = e1.dot(c23);
-    let longest2 = [e1, e2, e3, p[2] - p[1], p[3] - p[1], p[3] - p[2]]
-        .iter()
-        .fold(0.0f64, |m, e| m.max(e.length_squared()));
+    let longest2 = geom::longest_edge_squared(&p);
     if !det.is_finite() || det * det <= DEGENERATE * longest2 * longest2 * longest2 {
         return None;
     }

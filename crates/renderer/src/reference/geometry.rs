@@ -34,9 +34,7 @@ pub fn tet_record(ids: [u32; 4], p: [DVec3; 4], s: [f64; 4]) -> Option<TetRec> {
     let (e1, e2, e3) = (p[1] - p[0], p[2] - p[0], p[3] - p[0]);
     let (c23, c31, c12) = (e2.cross(e3), e3.cross(e1), e1.cross(e2));
     let det = e1.dot(c23);
-    let longest = [e1, e2, e3, p[2] - p[1], p[3] - p[1], p[3] - p[2]]
-        .iter()
-        .fold(0.0f64, |m, e| m.max(e.length()));
+    let longest = geom::longest_edge_squared(&p).sqrt();
     if det.abs().is_nan() || det.abs() <= 1e-12 * longest.powi(3) {
         return None;
     }
