@@ -294,6 +294,7 @@ impl<'c> Session<'c> {
                         let loaded = crate::progress::while_busy("reading", || {
                             mesh::read::read_share(&src, rank, size)
                         })?;
+                        let names = setup::scalar_names(&loaded.mesh, &spec);
                         let mut m = setup::select_scalar(loaded.mesh, &spec, &src.describe())?;
                         if let Some(cells) = saved_cells {
                             // The unit distance counts the original input's cells, not the pieces'.
@@ -304,12 +305,21 @@ impl<'c> Session<'c> {
                         } else {
                             mesh::Surface::default()
                         };
-                        Ok((m, surf))
+                        Ok((m, surf, names))
                     })();
-                    let (local, surface) = phase(comm, read)?;
+                    let (local, surface, names) = phase(comm, read)?;
                     let mut tets_in = [local.tets.len() as u64];
                     comm.allreduce_u64(&mut tets_in, comm::ReduceOp::Sum)?;
                     let data_range = setup::global_range(comm, &local)?;
+                    let warning = setup::constant_scalar_warning(
+                        mesh_arg,
+                        names.as_ref(),
+                        data_range,
+                        a.range.is_some(),
+                    );
+                    if let (0, Some(w)) = (rank, warning) {
+                        eprintln!("{w}");
+                    }
                     let t0 = Instant::now();
                     let parted = partition::partition(
                         comm,

@@ -45,6 +45,58 @@ impl ArraySpec {
     }
 }
 
+/// The array `spec` picks in `m` (`NAME` or `NAME:k`; the first point array, else the first
+/// cell array, by default) and the mesh's other arrays, for messages; None where it has none.
+pub fn scalar_names(m: &TetMesh, spec: &ArraySpec) -> Option<(String, Vec<String>)> {
+    let all: Vec<&str> = m
+        .point_arrays
+        .iter()
+        .chain(&m.cell_arrays)
+        .map(|a| a.name.as_str())
+        .collect();
+    let name = match &spec.name {
+        Some(n) => all.iter().find(|&&a| a == n)?.to_string(),
+        None => all.first()?.to_string(),
+    };
+    let others = all
+        .iter()
+        .filter(|&&a| a != name)
+        .map(|a| a.to_string())
+        .collect();
+    let label = match spec.component {
+        Some(k) => format!("{name}:{k}"),
+        None => name,
+    };
+    Some((label, others))
+}
+
+/// The warning for a rendered scalar that takes one value over the whole mesh while the range
+/// follows the data (no `--range`): the default opacity ramp is then 0 everywhere and the
+/// volume transparent, as in ParaView, which says nothing; this says why and what to pick.
+pub fn constant_scalar_warning(
+    mesh: &str,
+    names: Option<&(String, Vec<String>)>,
+    range: (f64, f64),
+    range_given: bool,
+) -> Option<String> {
+    if range_given || range.0 != range.1 {
+        return None;
+    }
+    let (what, hint) = match names {
+        Some((name, others)) if !others.is_empty() => (
+            format!("array {name:?}"),
+            format!("; other arrays: {}", others.join(", ")),
+        ),
+        Some((name, _)) => (format!("array {name:?}"), String::new()),
+        None => ("the rendered array".to_string(), String::new()),
+    };
+    Some(format!(
+        "warning: {mesh}: {what} is {} at every point, so the volume is transparent under the \
+         default opacity ramp; pick another with --array NAME or set --range MIN,MAX{hint}",
+        range.0
+    ))
+}
+
 /// Keep only the rendered scalar as the one point array named [`SCALAR`]: a vector renders its
 /// magnitude (or component k), a cell array is averaged onto the points of this share (as
 /// ParaView's Cell Data to Point Data does). A rank holding no points gets an empty array.
@@ -241,4 +293,53 @@ pub fn camera(a: &RenderArgs, bounds: &Aabb, aspect: f64) -> Result<Camera> {
     c.dolly(a.dolly);
     c.zoom(a.zoom);
     Ok(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_constant_scalar_with_the_data_range_is_warned_about() {
+        let names = (
+            "Density".to_string(),
+            vec!["Momentum".to_string(), "Pressure".to_string()],
+        );
+        let w = constant_scalar_warning("post.bin", Some(&names), (1.0, 1.0), false).unwrap();
+        assert!(
+            w.starts_with("warning: post.bin: array \"Density\" is 1 at every point"),
+            "{w}"
+        );
+        assert!(w.ends_with("other arrays: Momentum, Pressure"), "{w}");
+        assert_eq!(
+            constant_scalar_warning("m", Some(&names), (0.0, 1.0), false),
+            None
+        );
+        assert_eq!(
+            constant_scalar_warning("m", Some(&names), (1.0, 1.0), true),
+            None
+        );
+        let w = constant_scalar_warning("m", None, (2.0, 2.0), false).unwrap();
+        assert!(w.contains("the rendered array is 2 at every point"), "{w}");
+    }
+
+    #[test]
+    fn the_picked_array_is_named_with_its_component() {
+        let m = TetMesh {
+            point_arrays: vec![
+                DataArray::new("Density", 1, vec![1.0]),
+                DataArray::new("Momentum", 3, vec![0.0; 3]),
+            ],
+            ..TetMesh::default()
+        };
+        let first = ArraySpec::parse(None).unwrap();
+        assert_eq!(
+            scalar_names(&m, &first),
+            Some(("Density".into(), vec!["Momentum".into()]))
+        );
+        let k = ArraySpec::parse(Some("Momentum:2")).unwrap();
+        assert_eq!(scalar_names(&m, &k).unwrap().0, "Momentum:2");
+        let nope = ArraySpec::parse(Some("Nope")).unwrap();
+        assert_eq!(scalar_names(&m, &nope), None);
+    }
 }

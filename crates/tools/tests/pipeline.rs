@@ -368,3 +368,37 @@ fn a_rank_bound_to_one_core_widens_unless_told_to_keep() {
         "{err}"
     );
 }
+
+/// A rendered scalar that is the same at every point (oxygen post's Density, the first point
+/// array of its Q file) gets one warning line naming it and the other arrays, once however
+/// many ranks run; an array that varies, or a `--range`, gets none.
+#[test]
+fn a_constant_scalar_is_warned_about_once() {
+    let (xyz, q) = (
+        data("oxygen-post/postxyz.bin"),
+        data("oxygen-post/postq.bin"),
+    );
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pipeline-constant");
+    let o = dir.join("out");
+    let o = o.to_string_lossy();
+    let warnings = |extra: &[&str]| -> Vec<String> {
+        let mut args = vec!["render", &xyz, "--q", &q, "--size", "16x16", "--out", &o];
+        args.extend(extra);
+        let out = tests::mpirun(2, TESSERA, &args, Duration::from_secs(60));
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{args:?} failed:\n{err}");
+        err.lines()
+            .filter(|l| l.starts_with("warning:"))
+            .map(str::to_string)
+            .collect()
+    };
+    let w = warnings(&[]);
+    assert_eq!(w.len(), 1, "one warning expected: {w:?}");
+    assert!(
+        w[0].contains("array \"Density\" is 1 at every point")
+            && w[0].contains("VelocityMagnitude"),
+        "{w:?}"
+    );
+    assert!(warnings(&["--array", "VelocityMagnitude"]).is_empty());
+    assert!(warnings(&["--range", "0,2"]).is_empty());
+}
