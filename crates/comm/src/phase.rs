@@ -76,7 +76,7 @@ pub fn agree<T, E: Display>(comm: &dyn Communicator, local: Result<T, E>) -> Res
         (Ok(value), None) => Ok(value),
         (local, Some(rank)) => {
             let mut message = match local {
-                Err(e) if rank == me => e.to_string().into_bytes(),
+                Err(e) if rank == me => format!("{e:#}").into_bytes(),
                 _ => Vec::new(),
             };
             comm.broadcast(rank, &mut message)
@@ -89,7 +89,7 @@ pub fn agree<T, E: Display>(comm: &dyn Communicator, local: Result<T, E>) -> Res
         // Unreachable with a correct communicator: this rank failed but the minimum says none.
         (Err(e), None) => Err(PhaseError {
             rank: me,
-            message: e.to_string(),
+            message: format!("{e:#}"),
         }),
     }
 }

@@ -122,7 +122,8 @@ impl Camera {
     /// numbers), `view_angle` (degrees), `parallel` (bool), `parallel_scale`; missing keys take
     /// [`Camera::default`]'s values; unknown keys are errors. The result is validated.
     pub fn from_toml(text: &str) -> Result<Camera, CameraError> {
-        let cam: Camera = toml::from_str(text).map_err(|e| CameraError::Toml(e.to_string()))?;
+        let cam: Camera = toml::from_str(text)
+            .map_err(|e| CameraError::Toml(crate::toml_error_line(text, &e)))?;
         cam.validate()?;
         Ok(cam)
     }

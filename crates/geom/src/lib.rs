@@ -3,6 +3,8 @@
 //! Coordinates of meshes are `f64` (see `mesh`); rendering converts to `f32`.
 
 pub mod camera;
+mod toml_error;
+pub use toml_error::{toml_error_line, toml_message};
 
 pub use glam::{DMat4, DVec3, DVec4, Mat4, Vec3, Vec4};
 use serde::{Deserialize, Serialize};

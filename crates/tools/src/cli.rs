@@ -231,7 +231,7 @@ pub struct RenderArgs {
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub range: Option<Vec<f64>>,
     /// Opacity unit distance (default ParaView's: diagonal / cbrt(input cells)).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub unit_distance: Option<f64>,
     /// Background R,G,B in 0..1.
     #[arg(long, value_delimiter = ',', default_value = "0,0,0")]
@@ -245,9 +245,9 @@ pub struct RenderArgs {
     pub elevation: f64,
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub roll: f64,
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub dolly: f64,
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub zoom: f64,
     /// Opaque surface file (repeatable).
     #[arg(long)]

@@ -196,7 +196,7 @@ pub fn global_bounds(comm: &dyn Communicator, boxes: &[Aabb]) -> Result<Aabb> {
 /// preset to the data range.
 pub fn transfer_function(a: &RenderArgs, range: (f64, f64)) -> Result<TransferFunction> {
     let mut tf = match &a.tf {
-        Some(p) => TransferFunction::load(p).with_context(|| format!("--tf {}", p.display()))?,
+        Some(p) => TransferFunction::load(p).context("--tf")?,
         None => TransferFunction::preset(&a.preset)?,
     };
     tf.rescale(range.0, range.1);

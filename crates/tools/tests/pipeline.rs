@@ -170,6 +170,38 @@ fn user_errors_are_one_line() {
     );
 }
 
+/// A failure agreed by all ranks keeps its cause (the error's whole chain, on one line): a
+/// transfer-function file that does not parse names the place, a missing one the reason.
+/// Negative numbers reach the option's own check.
+#[test]
+fn collective_errors_keep_their_cause_on_one_line() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pipeline-errors");
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad-tf.toml");
+    std::fs::write(&bad, "a = 1\nx = ]\n").unwrap();
+    let bad = bad.to_string_lossy();
+    let o = dir.join("out");
+    let o = o.to_string_lossy();
+    let render = |extra: &[&str]| -> Vec<String> {
+        let mut args = vec!["render", "synthetic:4", "--size", "16x16", "--out", &o];
+        args.extend(extra);
+        args.into_iter().map(String::from).collect()
+    };
+    let one = |extra: &[&str], needle: &str| {
+        let args = render(extra);
+        one_error_line(&args.iter().map(String::as_str).collect::<Vec<_>>(), needle);
+    };
+    one(&["--tf", &bad], "bad-tf.toml: line 2, column 5: ");
+    // Nothing but that line (toml's own message spans several).
+    let args = render(&["--tf", &bad]);
+    let (_, _, err) = tessera(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "one line expected:\n{err}");
+    one(&["--tf", "/nonexistent/tf.toml"], "No such file");
+    one(&["--unit-distance", "-1"], "must be positive");
+    one(&["--zoom", "-1"], "--zoom must be positive");
+}
+
 #[test]
 fn out_folder_keeps_foreign_files() {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("foreign-out");

@@ -108,7 +108,7 @@ impl WallFile {
 /// Parse TOML into a [`WallFile`]; errors carry the byte offset where known.
 pub fn parse(text: &str) -> Result<WallFile, (Option<usize>, String)> {
     toml::from_str::<WallFile>(text).map_err(|e| {
-        let msg = e.message().trim().to_string();
+        let msg = geom::toml_message(&e);
         (e.span().map(|s| s.start), msg)
     })
 }

@@ -115,7 +115,8 @@ impl TransferFunction {
     /// Parses the TOML format above; `origin` names the source in errors (a path, or
     /// "<string>").
     pub fn from_toml_named(text: &str, origin: &str) -> Result<TransferFunction, TransferError> {
-        let t: TomlTf = toml::from_str(text).map_err(|e| perr(origin, e.to_string()))?;
+        let t: TomlTf =
+            toml::from_str(text).map_err(|e| perr(origin, geom::toml_error_line(text, &e)))?;
         let space = t
             .color_space
             .as_deref()
