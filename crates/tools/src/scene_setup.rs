@@ -45,15 +45,19 @@ impl ArraySpec {
     }
 }
 
-/// The array `spec` picks in `m` (`NAME` or `NAME:k`; the first point array, else the first
-/// cell array, by default) and the mesh's other arrays, for messages; None where it has none.
-pub fn scalar_names(m: &TetMesh, spec: &ArraySpec) -> Option<(String, Vec<String>)> {
-    let all: Vec<&str> = m
-        .point_arrays
+/// The names of the mesh's point arrays, then its cell arrays.
+fn array_names(m: &TetMesh) -> Vec<&str> {
+    m.point_arrays
         .iter()
         .chain(&m.cell_arrays)
         .map(|a| a.name.as_str())
-        .collect();
+        .collect()
+}
+
+/// The array `spec` picks in `m` (`NAME` or `NAME:k`; the first point array, else the first
+/// cell array, by default) and the mesh's other arrays, for messages; None where it has none.
+pub fn scalar_names(m: &TetMesh, spec: &ArraySpec) -> Option<(String, Vec<String>)> {
+    let all = array_names(m);
     let name = match &spec.name {
         Some(n) => all.iter().find(|&&a| a == n)?.to_string(),
         None => all.first()?.to_string(),
@@ -107,12 +111,7 @@ pub fn select_scalar(mut m: TetMesh, spec: &ArraySpec, mesh_name: &str) -> Resul
         return Ok(m);
     }
     let names = || -> String {
-        let all: Vec<&str> = m
-            .point_arrays
-            .iter()
-            .chain(&m.cell_arrays)
-            .map(|a| a.name.as_str())
-            .collect();
+        let all = array_names(&m);
         if all.is_empty() {
             "none".into()
         } else {
