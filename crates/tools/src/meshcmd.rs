@@ -55,7 +55,11 @@ pub fn info_text(i: &Info) -> String {
     for a in &i.arrays {
         let range = a
             .range
-            .map(|[l, h]| format!("{l} .. {h}"))
+            .map(|[l, h]| {
+                // A constant array renders as nothing under the default opacity ramp.
+                let constant = if l == h { " (constant)" } else { "" };
+                format!("{l} .. {h}{constant}")
+            })
             .unwrap_or_else(|| "no finite values".into());
         let comps = if a.components > 1 {
             format!(" ({} components, magnitude)", a.components)

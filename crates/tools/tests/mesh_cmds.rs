@@ -114,3 +114,23 @@ fn bad_files_give_one_error_line() {
     let (_, _, err) = run(&["info", &b]);
     assert!(err.contains("broken.vtk"), "{err}");
 }
+
+/// The text summary marks an array with one value everywhere (oxygen post's Density), which
+/// the volume shows as nothing under the default opacity ramp; a varying one is not marked.
+#[test]
+fn info_marks_a_constant_array() {
+    let (xyz, q) = (
+        data("oxygen-post/postxyz.bin"),
+        data("oxygen-post/postq.bin"),
+    );
+    let (ok, out, err) = run(&["info", &xyz, "--q", &q]);
+    assert!(ok, "{err}");
+    let line = |name: &str| {
+        out.lines()
+            .find(|l| l.starts_with(&format!("array    {name} ")))
+            .unwrap_or_else(|| panic!("no {name} line in:\n{out}"))
+            .to_string()
+    };
+    assert!(line("Density").ends_with("1 .. 1 (constant)"), "{out}");
+    assert!(!line("Pressure").contains("constant"), "{out}");
+}
