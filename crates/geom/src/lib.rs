@@ -4,7 +4,7 @@
 
 pub mod camera;
 mod toml_error;
-pub use toml_error::{toml_error_line, toml_message};
+pub use toml_error::{line_col, toml_error_line, toml_message};
 
 pub use glam::{DMat4, DVec3, DVec4, Mat4, Vec3, Vec4};
 use serde::{Deserialize, Serialize};

@@ -17,13 +17,19 @@ pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
     let msg = toml_message(e);
     match e.span() {
         Some(s) => {
-            let before = &text.as_bytes()[..s.start.min(text.len())];
-            let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
-            let column = before.iter().rev().take_while(|&&b| b != b'\n').count() + 1;
+            let (line, column) = line_col(text, s.start);
             format!("line {line}, column {column}: {msg}")
         }
         None => msg,
     }
+}
+
+/// The 1-based line and column (in bytes) of byte `offset` of `text` (its end past the end).
+pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text.as_bytes()[..offset.min(text.len())];
+    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+    let column = before.iter().rev().take_while(|&&b| b != b'\n').count() + 1;
+    (line, column)
 }
 
 #[cfg(test)]

@@ -267,7 +267,10 @@ impl<'c> Session<'c> {
             Some(dir) => {
                 let loaded = crate::saved::load(comm, dir).and_then(|l| match l {
                     Saved::Piece(..) if !a.surface.is_empty() => bail!("--surface cannot be combined with a saved partition yet: render the original mesh"),
-                    Saved::Piece(m, tree) => Ok((Some((setup::select_scalar(m, &spec, mesh_arg)?, tree)), None)),
+                    Saved::Piece(m, tree) => {
+                        let names = setup::scalar_names(&m, &spec);
+                        Ok((Some((setup::select_scalar(m, &spec, mesh_arg)?, tree, names)), None))
+                    }
                     Saved::Other { source_cells } => Ok((None, Some(source_cells))),
                 });
                 phase(comm, loaded)?
@@ -279,67 +282,82 @@ impl<'c> Session<'c> {
             (Some(_), Some(dir)) => dir.join("partition.pvtu").to_string_lossy().into_owned(),
             _ => mesh_arg.to_string(),
         };
-        let (part_mesh, part_surface, tree, tets_in, tets_partitioned, data_range, partition_s) =
-            match saved {
-                Some((m, tree)) => {
-                    let mut n = [m.tets.len() as u64];
-                    comm.allreduce_u64(&mut n, comm::ReduceOp::Sum)?;
-                    let range = setup::global_range(comm, &m)?;
-                    (m, mesh::Surface::default(), tree, n[0], n[0], range, 0.0)
-                }
-                None => {
-                    let read = (|| -> Result<_> {
-                        let src =
-                            mesh::read::MeshSource::parse(mesh_arg, a.q.clone())?.with_time(a.time);
-                        let loaded = crate::progress::while_busy("reading", || {
-                            mesh::read::read_share(&src, rank, size)
-                        })?;
-                        let names = setup::scalar_names(&loaded.mesh, &spec);
-                        let mut m = setup::select_scalar(loaded.mesh, &spec, &src.describe())?;
-                        if let Some(cells) = saved_cells {
-                            // The unit distance counts the original input's cells, not the pieces'.
-                            m.source_cells = if rank == 0 { cells } else { 0 };
-                        }
-                        let surf = if rank == 0 {
-                            setup::file_surfaces(a, loaded.surface)?
-                        } else {
-                            mesh::Surface::default()
-                        };
-                        Ok((m, surf, names))
-                    })();
-                    let (local, surface, names) = phase(comm, read)?;
-                    let mut tets_in = [local.tets.len() as u64];
-                    comm.allreduce_u64(&mut tets_in, comm::ReduceOp::Sum)?;
-                    let data_range = setup::global_range(comm, &local)?;
-                    let warning = setup::constant_scalar_warning(
-                        mesh_arg,
-                        names.as_ref(),
-                        data_range,
-                        a.range.is_some(),
-                    );
-                    if let (0, Some(w)) = (rank, warning) {
-                        eprintln!("{w}");
+        let (
+            part_mesh,
+            part_surface,
+            tree,
+            tets_in,
+            tets_partitioned,
+            data_range,
+            partition_s,
+            names,
+        ) = match saved {
+            Some((m, tree, names)) => {
+                let mut n = [m.tets.len() as u64];
+                comm.allreduce_u64(&mut n, comm::ReduceOp::Sum)?;
+                let range = setup::global_range(comm, &m)?;
+                (
+                    m,
+                    mesh::Surface::default(),
+                    tree,
+                    n[0],
+                    n[0],
+                    range,
+                    0.0,
+                    names,
+                )
+            }
+            None => {
+                let read = (|| -> Result<_> {
+                    let src =
+                        mesh::read::MeshSource::parse(mesh_arg, a.q.clone())?.with_time(a.time);
+                    let loaded = crate::progress::while_busy("reading", || {
+                        mesh::read::read_share(&src, rank, size)
+                    })?;
+                    let names = setup::scalar_names(&loaded.mesh, &spec);
+                    let mut m = setup::select_scalar(loaded.mesh, &spec, &src.describe())?;
+                    if let Some(cells) = saved_cells {
+                        // The unit distance counts the original input's cells, not the pieces'.
+                        m.source_cells = if rank == 0 { cells } else { 0 };
                     }
-                    let t0 = Instant::now();
-                    let parted = partition::partition(
-                        comm,
-                        local,
-                        surface,
-                        &partition::PartitionOptions { rule: a.cut.into() },
-                    );
-                    let parted = phase(comm, parted)?;
-                    let partition_s = t0.elapsed().as_secs_f64();
-                    (
-                        parted.mesh,
-                        parted.surface,
-                        parted.tree,
-                        tets_in[0],
-                        parted.stats.tets_total,
-                        data_range,
-                        partition_s,
-                    )
-                }
-            };
+                    let surf = if rank == 0 {
+                        setup::file_surfaces(a, loaded.surface)?
+                    } else {
+                        mesh::Surface::default()
+                    };
+                    Ok((m, surf, names))
+                })();
+                let (local, surface, names) = phase(comm, read)?;
+                let mut tets_in = [local.tets.len() as u64];
+                comm.allreduce_u64(&mut tets_in, comm::ReduceOp::Sum)?;
+                let data_range = setup::global_range(comm, &local)?;
+                let t0 = Instant::now();
+                let parted = partition::partition(
+                    comm,
+                    local,
+                    surface,
+                    &partition::PartitionOptions { rule: a.cut.into() },
+                );
+                let parted = phase(comm, parted)?;
+                let partition_s = t0.elapsed().as_secs_f64();
+                (
+                    parted.mesh,
+                    parted.surface,
+                    parted.tree,
+                    tets_in[0],
+                    parted.stats.tets_total,
+                    data_range,
+                    partition_s,
+                    names,
+                )
+            }
+        };
+        // Rank 0 says why a constant scalar's volume shows nothing (read or saved alike).
+        let warning =
+            setup::constant_scalar_warning(mesh_arg, names.as_ref(), data_range, a.range.is_some());
+        if let (0, Some(w)) = (rank, warning) {
+            eprintln!("{w}");
+        }
 
         // The scene.
         let scene = (|| -> Result<_> {

@@ -83,9 +83,5 @@ pub fn single(w: u32, h: u32) -> Wall {
 
 /// 1-based line of a byte offset.
 fn line_of(text: &str, offset: usize) -> usize {
-    text.as_bytes()[..offset.min(text.len())]
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count()
-        + 1
+    geom::line_col(text, offset).0
 }
