@@ -51,6 +51,8 @@ impl Default for Camera {
 pub enum CameraError {
     #[error("camera TOML: {0}")]
     Toml(String),
+    #[error("ParaView camera (.pvcc): {0}")]
+    Pvcc(String),
     #[error("camera: {0}")]
     Invalid(String),
 }

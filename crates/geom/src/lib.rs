@@ -3,6 +3,7 @@
 //! Coordinates of meshes are `f64` (see `mesh`); rendering converts to `f32`.
 
 pub mod camera;
+mod pvcc;
 mod toml_error;
 pub use toml_error::{line_col, toml_error_line, toml_message};
 

@@ -5,7 +5,8 @@
 //
 // It drags an opacity node, waits for the first full-quality frame that shows the change,
 // saves the transfer function (TOML), loads a preset and saves it (ParaView JSON), loads the
-// saved TOML back, sends an invalid message and expects the error in the page, and saves a
+// saved TOML back, turns the camera, saves it as a ParaView .pvcc and loads it back after a
+// reset, sends an invalid message and expects the error in the page, and saves a
 // screenshot of the wall. After each picture-changing step it prints `STEP <name> <file>` and
 // waits for a line on stdin (the Rust side compares the window with `tessera render --tf`).
 import { chromium } from "playwright-core";
@@ -93,6 +94,22 @@ try {
   await page.waitForFunction(() => window.tessera.lastLoadId !== undefined);
   await settle(await page.evaluate(() => window.tessera.lastLoadId), "load");
   await step("reload", dragged);
+
+  // 3b. Turn the camera, save it for ParaView, reset, load the saved file back: the turned
+  // view again (the Rust side renders it with `--camera` the saved .pvcc).
+  await page.fill("#azimuth", "40");
+  await page.click('[data-move="azimuth"]');
+  await settle(await page.evaluate(() => window.tessera.lastCameraId), "azimuth");
+  const cam = await download("#save-camera-pvcc", "camera.pvcc");
+  const turned = await page.evaluate(() => window.tessera.lastCameraId);
+  await page.click('[data-cam="reset"]');
+  await page.waitForFunction((id) => window.tessera.lastCameraId !== id, turned);
+  await settle(await page.evaluate(() => window.tessera.lastCameraId), "reset");
+  const reset = await page.evaluate(() => window.tessera.lastCameraId);
+  await page.setInputFiles("#load-camera", cam);
+  await page.waitForFunction((id) => window.tessera.lastCameraId !== id, reset);
+  await settle(await page.evaluate(() => window.tessera.lastCameraId), "load camera");
+  await step("camera", cam);
 
   // 4. An invalid message is refused with an error in the page; the job keeps running.
   const bad = await page.evaluate(() => window.tessera.send({ type: "range", min: 5, max: 1 }));

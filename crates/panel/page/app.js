@@ -406,14 +406,14 @@ $("apply-range").addEventListener("click", () => {
 });
 $("rescale").addEventListener("click", () => send({ type: "rescale" }));
 $("lod").addEventListener("change", (ev) => send({ type: "lod", on: ev.target.checked }));
-document.querySelectorAll("[data-cam]").forEach((b) => b.addEventListener("click", () => send({ type: "camera", op: "reset" })));
+const camera = (op) => { S.lastCameraId = send({ type: "camera", op }); };
+document.querySelectorAll("[data-cam]").forEach((b) => b.addEventListener("click", () => camera("reset")));
 document.querySelectorAll("[data-view]").forEach((b) =>
-  b.addEventListener("click", () => send({ type: "camera", op: { view: { axis: b.dataset.view } } })));
+  b.addEventListener("click", () => camera({ view: { axis: b.dataset.view } })));
 document.querySelectorAll("[data-move]").forEach((b) =>
   b.addEventListener("click", () => {
     const k = b.dataset.move, v = parseFloat($(k).value);
-    const op = k === "dolly" ? { dolly: { factor: v } } : { [k]: { deg: v } };
-    send({ type: "camera", op });
+    camera(k === "dolly" ? { dolly: { factor: v } } : { [k]: { deg: v } });
   }));
 $("load-tf").addEventListener("change", async (ev) => {
   const f = ev.target.files[0];
@@ -423,10 +423,18 @@ $("load-tf").addEventListener("change", async (ev) => {
   S.lastLoadId = send({ type: "load_tf", format, text });
   ev.target.value = "";
 });
+$("load-camera").addEventListener("change", async (ev) => {
+  const f = ev.target.files[0];
+  if (!f) return;
+  S.lastCameraId = send({ type: "load_camera", text: await f.text() });
+  ev.target.value = "";
+});
 const q = `?token=${encodeURIComponent(TOKEN)}`;
 $("save-toml").href = "/tf.toml" + q;
 $("save-json").href = "/tf.json" + q;
 $("screenshot").href = "/screenshot.png" + q;
+$("save-camera-toml").href = "/camera.toml" + q;
+$("save-camera-pvcc").href = "/camera.pvcc" + q;
 
 // For tests and scripts: read-only views of the state and the canvas positions of nodes.
 window.tessera = {
@@ -438,6 +446,7 @@ window.tessera = {
   get lastTfId() { return S.lastTfId; },
   get lastPresetId() { return S.lastPresetId; },
   get lastLoadId() { return S.lastLoadId; },
+  get lastCameraId() { return S.lastCameraId; },
   appliedFrame(id) { return S.applied[id]; },
   send,
   nodeOnPage(i) {

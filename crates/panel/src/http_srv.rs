@@ -1,5 +1,5 @@
-//! The HTTP side (tiny_http): `GET /` serves the page; `GET /tf.toml`, `/tf.json` and
-//! `/screenshot.png` ask the display loop for a download. Every request needs `?token=`;
+//! The HTTP side (tiny_http): `GET /` serves the page; `GET /tf.toml`, `/tf.json`,
+//! `/camera.toml`, `/camera.pvcc` and `/screenshot.png` ask the display loop for a download. Every request needs `?token=`;
 //! anything else is refused (403 without the token, 404 for other paths, 405 for other methods).
 
 use crate::hub::Hub;
@@ -116,6 +116,20 @@ fn handle(hub: &Hub, req: Request, ws_port: u16) {
             Export::TfJson,
             "transfer.json",
             "application/json",
+        ),
+        "/camera.toml" => export(
+            hub,
+            req,
+            Export::CameraToml,
+            "camera.toml",
+            "application/toml",
+        ),
+        "/camera.pvcc" => export(
+            hub,
+            req,
+            Export::CameraPvcc,
+            "camera.pvcc",
+            "application/xml",
         ),
         "/screenshot.png" => export(hub, req, Export::Screenshot, "wall.png", "image/png"),
         _ => text(req, 404, "not found"),

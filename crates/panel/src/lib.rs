@@ -58,6 +58,10 @@ pub enum Export {
     TfJson,
     /// The whole wall, stitched, as PNG.
     Screenshot,
+    /// The current camera as Tessera TOML (`--camera FILE.toml`).
+    CameraToml,
+    /// The current camera as a ParaView camera file (ParaView's "Load Camera" reads it).
+    CameraPvcc,
 }
 
 /// Where the display loop answers an [`Export`]: the file's bytes or an error message.

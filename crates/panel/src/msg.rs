@@ -2,7 +2,7 @@
 //! `"type"`, and the validation every message from a page goes through before the job sees it.
 //!
 //! Page → job ([`ClientMsg`]): `set_tf`, `preset`, `load_tf`, `range`, `rescale`, `camera`,
-//! `lod`; each may carry an `id` that the job's reply (`applied` or `error`) echoes.
+//! `load_camera`, `lod`; each may carry an `id` that the job's reply (`applied` or `error`) echoes.
 //! Job → page ([`ServerMsg`]): `hello` (static facts), `state` (the transfer function and
 //! ranges), `status` (each frame), `applied`, `error`.
 
@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 pub const MAX_OPACITY_NODES: usize = 256;
 /// Most colour points a transfer function may have (ParaView's matplotlib maps have 256).
 pub const MAX_COLOR_POINTS: usize = 1024;
-/// Largest transfer-function file text a page may send (bytes).
+/// Largest transfer-function or camera file text a page may send (bytes).
 pub const MAX_FILE_TEXT: usize = 512 * 1024;
 /// Largest message a page may send (bytes); larger frames are refused by the WebSocket layer.
 pub const MAX_MESSAGE: usize = 1024 * 1024;
@@ -151,6 +151,8 @@ pub enum Command {
     Rescale,
     /// `{"type":"camera","op":"reset"}`, `{"type":"camera","op":{"azimuth":{"deg":10}}}`, …
     Camera { op: CameraOp },
+    /// A camera file's text: Tessera's TOML or a ParaView `.pvcc` (the job parses it).
+    LoadCamera { text: String },
     /// Level of detail while interacting on or off.
     Lod { on: bool },
 }
@@ -328,10 +330,14 @@ impl Command {
             Command::Preset { name } if name.is_empty() || name.len() > 256 => {
                 Err(invalid("preset name must have 1 to 256 bytes"))
             }
-            Command::LoadTf { text, .. } if text.len() > MAX_FILE_TEXT => Err(invalid(format!(
-                "file of {} bytes; at most {MAX_FILE_TEXT}",
-                text.len()
-            ))),
+            Command::LoadTf { text, .. } | Command::LoadCamera { text }
+                if text.len() > MAX_FILE_TEXT =>
+            {
+                Err(invalid(format!(
+                    "file of {} bytes; at most {MAX_FILE_TEXT}",
+                    text.len()
+                )))
+            }
             Command::Range { min, max } => check_range(*min, *max),
             Command::Camera { op } => match *op {
                 CameraOp::Azimuth { deg } | CameraOp::Elevation { deg } => {
@@ -467,6 +473,17 @@ mod tests {
         );
         let m = parse_client(r#"{"type":"lod","on":false}"#).unwrap();
         assert_eq!(m.command, Command::Lod { on: false });
+        let m = parse_client(r#"{"type":"load_camera","text":"<PVCameraConfiguration/>","id":9}"#)
+            .unwrap();
+        assert_eq!(
+            (m.id, m.command),
+            (
+                Some(9),
+                Command::LoadCamera {
+                    text: "<PVCameraConfiguration/>".into()
+                }
+            )
+        );
         // Opacity nodes may leave out midpoint and sharpness: ParaView's defaults.
         let m = parse_client(
             r#"{"type":"set_tf","tf":{"color_space":"RGB","colors":[{"x":0,"r":1,"g":1,"b":1}],
@@ -502,6 +519,9 @@ mod tests {
         assert!(parse_client(r#"{"type":"camera","op":{"azimuth":{"deg":720}}}"#).is_err());
         assert!(parse_client(r#"{"type":"camera","op":{"dolly":{"factor":0}}}"#).is_err());
         assert!(parse_client(r#"{"type":"lod","on":true,"extra":1}"#).is_err());
+        let big = serde_json::json!({"type": "load_camera", "text": "x".repeat(MAX_FILE_TEXT + 1)});
+        let e = parse_client(&big.to_string()).unwrap_err().1.to_string();
+        assert!(e.contains("at most"), "{e}");
     }
 
     #[test]

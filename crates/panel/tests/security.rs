@@ -125,10 +125,19 @@ fn http_needs_the_token() {
     assert_eq!(status_code(&get(a, "/")), 403);
     assert_eq!(status_code(&get(a, "/?token=")), 403);
     assert_eq!(status_code(&get(a, "/?token=0123456789abcdef")), 403);
-    assert_eq!(
-        status_code(&get(a, &format!("/tf.toml?token={}x", p.token()))),
-        403
-    );
+    for path in [
+        "/tf.toml",
+        "/tf.json",
+        "/camera.toml",
+        "/camera.pvcc",
+        "/screenshot.png",
+    ] {
+        assert_eq!(
+            status_code(&get(a, &format!("{path}?token={}x", p.token()))),
+            403,
+            "{path}"
+        );
+    }
     let ok = get(a, &format!("/?token={}", p.token()));
     assert_eq!(status_code(&ok), 200, "{ok}");
     assert!(ok.contains(&format!("window.TESSERA_WS_PORT = {};", p.ws_addr().port())));
@@ -292,6 +301,29 @@ fn state_reaches_every_page_and_downloads_come_from_the_loop() {
     assert_eq!(status_code(&got), 200, "{got}");
     assert!(got.contains("attachment; filename=\"transfer.toml\""));
     assert!(got.ends_with("name = \"x\"\n"));
+    // The camera downloads reach the loop as their own exports, under their own names.
+    for (path, want, file) in [
+        ("/camera.toml", Export::CameraToml, "camera.toml"),
+        ("/camera.pvcc", Export::CameraPvcc, "camera.pvcc"),
+    ] {
+        let path = format!("{path}?token={}", p.token());
+        let got = std::thread::scope(|s| {
+            let h = s.spawn(|| get(addr, &path));
+            match poll_until(&p, Duration::from_secs(10)).pop() {
+                Some(Event::Export { what, reply }) => {
+                    assert_eq!(what, want);
+                    reply.send(Ok(b"<camera/>".to_vec()));
+                }
+                other => panic!("expected an export, got {other:?}"),
+            }
+            h.join().unwrap()
+        });
+        assert_eq!(status_code(&got), 200, "{got}");
+        assert!(
+            got.contains(&format!("attachment; filename=\"{file}\"")),
+            "{got}"
+        );
+    }
 }
 
 #[test]

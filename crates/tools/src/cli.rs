@@ -236,7 +236,8 @@ pub struct RenderArgs {
     /// Background R,G,B in 0..1.
     #[arg(long, value_delimiter = ',', default_value = "0,0,0")]
     pub background: Vec<f64>,
-    /// Camera file (TOML); otherwise ParaView's reset camera, then the moves below in order.
+    /// Camera file: Tessera's TOML or a ParaView camera file (.pvcc, what ParaView's Adjust
+    /// Camera dialog saves); otherwise ParaView's reset camera, then the moves below in order.
     #[arg(long)]
     pub camera: Option<PathBuf>,
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]

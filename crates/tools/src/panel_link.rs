@@ -236,6 +236,8 @@ impl PanelLink {
                             sync.screenshot = true;
                             self.shots.push(reply);
                         }
+                        Export::CameraToml => reply.send(Ok(ctl.camera.to_toml().into_bytes())),
+                        Export::CameraPvcc => reply.send(Ok(ctl.camera.to_pvcc().into_bytes())),
                     }
                 }
             }
@@ -273,6 +275,10 @@ impl PanelLink {
                     &job.bounds,
                     job.aspect,
                 );
+                None
+            }
+            Command::LoadCamera { text } => {
+                ctl.camera = Camera::from_file_text(text).context("camera file")?;
                 None
             }
             Command::Lod { on } => {

@@ -275,7 +275,8 @@ pub fn camera(a: &RenderArgs, bounds: &Aabb, aspect: f64) -> Result<Camera> {
     if let Some(p) = &a.camera {
         let text = std::fs::read_to_string(p)
             .with_context(|| format!("cannot read camera file {}", p.display()))?;
-        return Camera::from_toml(&text).with_context(|| format!("camera file {}", p.display()));
+        return Camera::from_file_text(&text)
+            .with_context(|| format!("camera file {}", p.display()));
     }
     if !(a.dolly > 0.0 && a.dolly.is_finite()) {
         bail!("--dolly must be positive, got {}", a.dolly);

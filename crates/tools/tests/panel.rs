@@ -61,11 +61,15 @@ fn lines(out: impl std::io::Read + Send + 'static) -> mpsc::Receiver<String> {
     rx
 }
 
-/// `tessera render MESH --size 160x120 [--tf FILE] --out DIR`: the tile as RGB8.
-fn render(dir: &Path, tf: Option<&str>) -> Vec<u8> {
+/// `tessera render MESH --size 160x120 [--tf FILE] [--camera FILE] --out DIR`: the tile as
+/// RGB8.
+fn render(dir: &Path, tf: Option<&str>, camera: Option<&str>) -> Vec<u8> {
     let mut args = vec!["render", MESH, "--size", "160x120"];
     if let Some(f) = tf {
         args.extend(["--tf", f]);
+    }
+    if let Some(c) = camera {
+        args.extend(["--camera", c]);
     }
     let out = Command::new("timeout")
         .args(["-k", "3", "60", TESSERA])
@@ -143,7 +147,7 @@ fn panel_drag_preset_and_saved_tf_match_render_offscreen() {
     );
     let x = Xvfb::start(SIZE.0, SIZE.1).expect("start Xvfb");
     let dir = tmp("e2e");
-    let base = render(&dir.join("base"), None);
+    let base = render(&dir.join("base"), None, None);
 
     let mut view = Command::new("timeout")
         .args(["-k", "3", "150", TESSERA, "view", MESH, "--size", "160x120"])
@@ -182,6 +186,8 @@ fn panel_drag_preset_and_saved_tf_match_render_offscreen() {
     let _node = Reap(node);
 
     let mut dragged: Option<Vec<u8>> = None;
+    let mut dragged_tf = String::new();
+    let mut cameras = 0;
     let mut last_ref = base.clone();
     let t = Instant::now();
     loop {
@@ -193,14 +199,23 @@ fn panel_drag_preset_and_saved_tf_match_render_offscreen() {
         match (words.next(), words.next(), words.next()) {
             (Some("STEP"), Some(step), file) => {
                 let file = file.unwrap_or("").trim();
+                let out = dir.join(format!("ref-{step}"));
                 let want = match step {
                     "reload" => dragged.clone().expect("reload after drag"),
-                    _ => render(&dir.join(format!("ref-{step}")), Some(file)),
+                    // The camera saved from the panel, over the reloaded function of the drag.
+                    "camera" => render(&out, Some(dragged_tf.as_str()), Some(file)),
+                    _ => render(&out, Some(file), None),
                 };
                 if step == "drag" {
                     let moved = max_err(&want, &base);
                     assert!(moved > 20, "the drag must change the picture ({moved})");
                     dragged = Some(want.clone());
+                    dragged_tf = file.to_string();
+                }
+                if step == "camera" {
+                    let turned = max_err(&want, dragged.as_deref().unwrap_or(&base));
+                    assert!(turned > 20, "the camera must change the picture ({turned})");
+                    cameras += 1;
                 }
                 expect_screen(&x, &want, &dir, step);
                 last_ref = want;
@@ -216,6 +231,7 @@ fn panel_drag_preset_and_saved_tf_match_render_offscreen() {
         }
     }
     assert!(dragged.is_some(), "the script skipped the drag");
+    assert_eq!(cameras, 1, "the script skipped the camera step");
     // The job survived everything, including the invalid message.
     assert!(
         matches!(view.0.try_wait(), Ok(None)),

@@ -434,3 +434,60 @@ fn a_constant_scalar_is_warned_about_once() {
     assert!(warnings(&["--array", "VelocityMagnitude"]).is_empty());
     assert!(warnings(&["--range", "0,2"]).is_empty());
 }
+
+#[test]
+fn a_paraview_camera_file_renders_as_its_toml() {
+    // The camera file ParaView 5.11 wrote (geom's test data), and the same camera in TOML.
+    let pvcc =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../geom/tests/data/paraview-5.11.pvcc");
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pipeline-pvcc");
+    std::fs::create_dir_all(&dir).unwrap();
+    let toml = dir.join("view.toml");
+    std::fs::write(
+        &toml,
+        "position = [3.5, -2.25, 7.125]\nfocal_point = [0.5, 0.25, -0.75]\n\
+         view_up = [0.0, 0.96, 0.28]\nview_angle = 22.5\nparallel_scale = 1.75\n",
+    )
+    .unwrap();
+    let render = |cam: &PathBuf, out: &str| -> image::RgbaImage {
+        let o = dir.join(out);
+        let (c, o) = (cam.to_string_lossy(), o.to_string_lossy());
+        let args = [
+            "render",
+            "synthetic:6",
+            "--size",
+            "64x48",
+            "--camera",
+            &c,
+            "--out",
+            &o,
+        ];
+        let (code, _, err) = tessera(&args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+        image::open(dir.join(out).join("wall.png"))
+            .unwrap()
+            .to_rgba8()
+    };
+    let (a, b) = (render(&pvcc, "pvcc"), render(&toml, "toml"));
+    assert_eq!(
+        a.as_raw(),
+        b.as_raw(),
+        "the .pvcc and the TOML camera differ"
+    );
+    let lit = a
+        .pixels()
+        .filter(|p| p.0[..3].iter().any(|&c| c > 16))
+        .count();
+    assert!(lit > 20, "the camera sees the mesh: {lit} lit pixels");
+    // A broken ParaView file: one line naming the file and the place.
+    let bad = dir.join("bad.pvcc");
+    let text = std::fs::read_to_string(&pvcc)
+        .unwrap()
+        .replace("value=\"22.5\"", "value=\"wide\"");
+    std::fs::write(&bad, text).unwrap();
+    let b = bad.to_string_lossy();
+    one_error_line(
+        &["render", "synthetic:6", "--size", "16x16", "--camera", &b],
+        "bad.pvcc: ParaView camera (.pvcc): line 28, column 7: <Element> value=\"wide\" is not a number",
+    );
+}
