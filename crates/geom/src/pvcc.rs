@@ -121,13 +121,15 @@ impl Camera {
             let name = String::from_utf8_lossy(e.name().as_ref()).into_owned();
             let parent = path.last().map(String::as_str);
             match (path.len(), parent) {
-                (0, _) if name != ROOT => return Err(err_at(
-                    text,
-                    at,
-                    format!(
+                (0, _) if name != ROOT => {
+                    return Err(err_at(
+                        text,
+                        at,
+                        format!(
                         "the root element is <{name}>, not <{ROOT}>: not a ParaView camera file"
                     ),
-                )),
+                    ))
+                }
                 (0, _) if seen_root => return Err(err_at(text, at, "a second root element")),
                 (0, _) => seen_root = true,
                 (1, _) if name == "Proxy" => {

@@ -286,6 +286,11 @@ pub struct RenderArgs {
     /// Write tessera.stats/1 JSON here.
     #[arg(long)]
     pub stats: Option<PathBuf>,
+    /// `render`: write the camera of the frame written to --out (the last) here, a ParaView
+    /// camera file for a name ending in .pvcc (ParaView's Adjust Camera dialog loads it),
+    /// Tessera's TOML otherwise (for --camera).
+    #[arg(long)]
+    pub save_camera: Option<PathBuf>,
 }
 
 /// Options of the interactive commands.

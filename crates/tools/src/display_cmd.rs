@@ -39,6 +39,9 @@ pub fn run_display(
     if single_window && a.wall.is_some() {
         bail!("`tessera view` shows one window of --size; use `tessera display` for --wall");
     }
+    if a.save_camera.is_some() {
+        bail!("--save-camera is for `tessera render`; here the panel (--panel) saves the camera");
+    }
     let comm = crate::job::start_mpi()?;
     run_on(&comm, mesh, a, i)
 }

@@ -680,6 +680,19 @@ impl<'c> Session<'c> {
 
 /// The whole pipeline on `comm`: every rank calls it with the same arguments. With
 /// `collect_wall` rank 0 gets the stitched wall even without `--out`.
+/// `cam` as the text of a camera file named `path`: ParaView's `.pvcc` for that extension,
+/// Tessera's TOML otherwise.
+fn camera_file_text(cam: &geom::camera::Camera, path: &std::path::Path) -> String {
+    let pvcc = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("pvcc"));
+    if pvcc {
+        cam.to_pvcc()
+    } else {
+        cam.to_toml()
+    }
+}
+
 pub fn run_pipeline(
     comm: &dyn Communicator,
     mesh_arg: &str,
@@ -692,10 +705,12 @@ pub fn run_pipeline(
     let base_camera = session.base_camera();
     let mut rows = Vec::with_capacity(a.frames);
     let mut last: Vec<compositor::TileOutput> = Vec::new();
+    let mut last_camera = base_camera;
     for f in 0..a.frames {
         let frame_t = Instant::now();
         let mut cam = base_camera;
         cam.azimuth(360.0 * f as f64 / a.frames as f64);
+        last_camera = cam;
         let (outs, t) = session.frame(&cam)?;
         let frame_s = frame_t.elapsed().as_secs_f64();
         let row = RankStats {
@@ -745,6 +760,15 @@ pub fn run_pipeline(
         let w = if rank == 0 {
             std::fs::write(p, serde_json::to_string_pretty(&stats)?)
                 .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", p.display()))
+        } else {
+            Ok(())
+        };
+        phase(comm, w)?;
+    }
+    if let Some(p) = &a.save_camera {
+        let w = if rank == 0 {
+            std::fs::write(p, camera_file_text(&last_camera, p))
+                .map_err(|e| anyhow::anyhow!("--save-camera: cannot write {}: {e}", p.display()))
         } else {
             Ok(())
         };

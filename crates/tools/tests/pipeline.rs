@@ -491,3 +491,103 @@ fn a_paraview_camera_file_renders_as_its_toml() {
         "bad.pvcc: ParaView camera (.pvcc): line 28, column 7: <Element> value=\"wide\" is not a number",
     );
 }
+
+#[test]
+fn a_saved_camera_renders_the_written_frame_again() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pipeline-save-camera");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = |n: &str| dir.join(n).to_string_lossy().into_owned();
+    let wall = |out: &str| {
+        image::open(dir.join(out).join("wall.png"))
+            .unwrap()
+            .to_rgba8()
+    };
+    // Three frames turning 120° each after the moves: the third is written, its camera saved.
+    let (toml, pvcc) = (p("cam.toml"), p("cam.pvcc"));
+    for saved in [&toml, &pvcc] {
+        let out = p(&format!("moved-{}", saved.len()));
+        let args = [
+            "render",
+            "synthetic:6",
+            "--size",
+            "48x40",
+            "--azimuth",
+            "25",
+            "--elevation",
+            "35",
+            "--dolly",
+            "1.3",
+            "--frames",
+            "3",
+            "--out",
+            &out,
+            "--save-camera",
+            saved,
+        ];
+        let (code, _, err) = tessera(&args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+    }
+    let text = std::fs::read_to_string(&pvcc).unwrap();
+    assert!(
+        text.starts_with("<?xml") && text.contains("<PVCameraConfiguration"),
+        "{text}"
+    );
+    assert!(std::fs::read_to_string(&toml)
+        .unwrap()
+        .contains("focal_point"));
+    let moved = wall(&format!("moved-{}", toml.len()));
+    for (saved, out) in [(&toml, "again-toml"), (&pvcc, "again-pvcc")] {
+        let o = p(out);
+        let args = [
+            "render",
+            "synthetic:6",
+            "--size",
+            "48x40",
+            "--camera",
+            saved,
+            "--out",
+            &o,
+        ];
+        let (code, _, err) = tessera(&args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+        assert_eq!(
+            wall(out).as_raw(),
+            moved.as_raw(),
+            "{saved} renders another picture"
+        );
+    }
+    // Not the first frame's camera: the written frame differs from a one-frame render.
+    let o = p("first");
+    let args = [
+        "render",
+        "synthetic:6",
+        "--size",
+        "48x40",
+        "--azimuth",
+        "25",
+        "--elevation",
+        "35",
+        "--dolly",
+        "1.3",
+        "--out",
+        &o,
+    ];
+    assert_eq!(tessera(&args).0, 0);
+    assert_ne!(wall("first").as_raw(), moved.as_raw());
+    one_error_line(
+        &[
+            "render",
+            "synthetic:4",
+            "--size",
+            "16x16",
+            "--save-camera",
+            "/nonexistent/c.pvcc",
+        ],
+        "--save-camera: cannot write /nonexistent/c.pvcc",
+    );
+    one_error_line(
+        &["view", "synthetic:4", "--save-camera", &p("view.toml")],
+        "--save-camera is for `tessera render`",
+    );
+}
