@@ -5,7 +5,7 @@
 pub mod camera;
 mod pvcc;
 mod toml_error;
-pub use toml_error::{line_col, toml_error_line, toml_message};
+pub use toml_error::{line_col, one_line, toml_error_line, toml_message, ONE_LINE_MAX};
 
 pub use glam::{DMat4, DVec3, DVec4, Mat4, Vec3, Vec4};
 use serde::{Deserialize, Serialize};

@@ -10,7 +10,7 @@
 //! other property, are ignored.
 
 use crate::camera::{Camera, CameraError};
-use crate::line_col;
+use crate::{line_col, one_line};
 use glam::DVec3;
 use quick_xml::events::{BytesStart, Event};
 
@@ -38,7 +38,10 @@ struct Open {
 /// An error at byte `at` of `text`, as "line L, column C: msg".
 fn err_at(text: &str, at: usize, msg: impl std::fmt::Display) -> CameraError {
     let (line, column) = line_col(text, at);
-    CameraError::Pvcc(format!("line {line}, column {column}: {msg}"))
+    CameraError::Pvcc(format!(
+        "line {line}, column {column}: {}",
+        one_line(&msg.to_string())
+    ))
 }
 
 /// The attributes of `e` as (name, value) pairs.
@@ -368,6 +371,33 @@ mod tests {
             shape(&out.join("\n"))
         };
         assert_eq!(shape(&text), theirs);
+    }
+
+    #[test]
+    fn truncated_and_corrupted_files_give_one_line_never_a_panic() {
+        let bytes = PARAVIEW.as_bytes();
+        let one_line = |text: &str| {
+            if let Err(e) = Camera::from_pvcc(text) {
+                let e = e.to_string();
+                assert!(!e.contains('\n') && !e.is_empty(), "{e:?}");
+            }
+        };
+        for end in 0..bytes.len() {
+            one_line(&String::from_utf8_lossy(&bytes[..end]));
+        }
+        // Every byte replaced by a few characters that matter to XML and numbers.
+        let mut ok = 0;
+        for at in (0..bytes.len()).step_by(3) {
+            for c in [b'<', b'>', b'"', b'/', b'x', b'9', b' '] {
+                let mut b = bytes.to_vec();
+                b[at] = c;
+                let text = String::from_utf8_lossy(&b);
+                one_line(&text);
+                ok += Camera::from_pvcc(&text).is_ok() as usize;
+            }
+        }
+        // Some replacements (inside ids, descriptions, whitespace) leave a valid camera.
+        assert!(ok > 100, "{ok}");
     }
 
     #[test]

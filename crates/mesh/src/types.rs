@@ -153,7 +153,8 @@ impl MeshError {
         MeshError {
             path: path.into(),
             location,
-            message: message.into(),
+            // One line, whatever a parser's message quotes of the input.
+            message: geom::one_line(&message.into()),
         }
     }
 }

@@ -122,9 +122,15 @@ fn mutated_legacy_files_never_panic() {
             |(f, ops)| {
                 let b = mutate(files[f].clone(), &ops);
                 cases.set(cases.get() + 1);
-                if let Ok(s) = parse_legacy(&b, Path::new("fuzz.vtk")) {
-                    parsed.set(parsed.get() + 1);
-                    check_soup(s);
+                match parse_legacy(&b, Path::new("fuzz.vtk")) {
+                    Ok(s) => {
+                        parsed.set(parsed.get() + 1);
+                        check_soup(s);
+                    }
+                    Err(e) => {
+                        let text = e.to_string();
+                        prop_assert!(!text.contains('\n'), "error spans lines: {text:?}");
+                    }
                 }
                 Ok(())
             },

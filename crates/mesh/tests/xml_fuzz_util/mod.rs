@@ -208,6 +208,7 @@ pub fn fuzz(
                         text.contains(&*path.to_string_lossy()),
                         "error does not name the file: {text}"
                     );
+                    prop_assert!(!text.contains('\n'), "error spans lines: {text:?}");
                     errors.fetch_add(1, Ordering::Relaxed)
                 }
             };
