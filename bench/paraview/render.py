@@ -1,5 +1,6 @@
 """ParaView's projected tetrahedra, whole frames:
 pvbatch render.py MESH.vtu WxH FRAMES [array=NAME] [range=LO,HI] [unit=U] [tets=N] [png=FILE]
+                  [camera=FILE.pvcc]
 
 The scene `tessera render` draws by default: the array NAME (default the first point array; a
 vector renders its magnitude) coloured with the "Cool to Warm" preset and the linear opacity
@@ -14,6 +15,9 @@ Frame 0 is the warm-up (reading, ordered-compositing redistribution and the firs
 there); before each of frames 1..FRAMES-1 the camera turns 360/FRAMES degrees of azimuth, as in
 `tessera render --frames FRAMES`, and Render() is timed (it returns after IceT has composited
 the image on rank 0). PNG, if given, receives the last frame (the same camera as Tessera's last).
+With camera=FILE.pvcc (a ParaView camera file, as `tessera render --save-camera` writes), the
+view takes that camera after the reset, through ParaView's own reader, and does not turn: every
+frame, and the PNG, shows that view.
 Run it as `mpirun -np P pvbatch render.py ...` for P ranks, under an X server (xvfb-run) whose
 screen holds the view, with PV_DEBUG_SKIP_OPENGL_VERSION_CHECK=1 (ParaView's start-up probe of
 OpenGL on every rank otherwise fails now and then under mpirun here).
@@ -29,7 +33,7 @@ import common
 
 VTK_TETRA = 10
 
-a = common.args(["mesh", "size", "frames"], ["array", "range", "unit", "tets", "png"])
+a = common.args(["mesh", "size", "frames"], ["array", "range", "unit", "tets", "png", "camera"])
 try:
     width, height = (int(v) for v in a["size"].lower().split("x"))
     frames = int(a["frames"])
@@ -83,6 +87,13 @@ pwf.RescaleTransferFunction(lo, hi)
 if "unit" in a:
     disp.ScalarOpacityUnitDistance = float(a["unit"])
 view.ResetCamera()
+if a.get("camera"):
+    from paraview.modules.vtkRemotingMisc import vtkSMCameraConfigurationReader
+
+    camera_reader = vtkSMCameraConfigurationReader()
+    camera_reader.SetRenderViewProxy(view.SMProxy)
+    if not camera_reader.ReadConfiguration(a["camera"]):
+        common.fail("%s: ParaView cannot read this camera file" % a["camera"])
 
 t = time.perf_counter()
 Render(view)
@@ -96,7 +107,8 @@ if mapper is None or mapper.GetClassName() != "vtkOpenGLProjectedTetrahedraMappe
 camera = view.GetActiveCamera()
 seconds = []
 for _ in range(frames - 1):
-    camera.Azimuth(360.0 / frames)
+    if not a.get("camera"):
+        camera.Azimuth(360.0 / frames)
     t = time.perf_counter()
     Render(view)
     seconds.append(time.perf_counter() - t)

@@ -125,13 +125,8 @@ impl Camera {
             let parent = path.last().map(String::as_str);
             match (path.len(), parent) {
                 (0, _) if name != ROOT => {
-                    return Err(err_at(
-                        text,
-                        at,
-                        format!(
-                        "the root element is <{name}>, not <{ROOT}>: not a ParaView camera file"
-                    ),
-                    ))
+                    let msg = format!("the root element is <{name}>, not <{ROOT}>");
+                    return Err(err_at(text, at, msg + ": not a ParaView camera file"));
                 }
                 (0, _) if seen_root => return Err(err_at(text, at, "a second root element")),
                 (0, _) => seen_root = true,

@@ -4,7 +4,10 @@
 //! and synthetic:30 with a smooth, a sharp-peaked and a near-opaque transfer function and the
 //! smooth one with an opaque isosurface inside: PSNR (goal ≥ 40 dB) and max channel error
 //! (goal ≤ 8/255) on the RGBA8 result; plus, beyond the goal, the near-opaque function at a
-//! tenth of the unit distance.
+//! tenth of the unit distance. Beside the smooth look at 800×800, where pvbatch is installed,
+//! ParaView 5.11's own picture of the same case through the same camera (the reference's
+//! `--save-camera` file), against the same reference: how far ParaView's projected tetrahedra
+//! are from the ground truth that Tessera is held to.
 //!
 //! The PNGs `tessera` writes are opaque (composited over the background), so a render is made
 //! over black and over white and the premultiplied RGBA8 result is rebuilt from the pair
@@ -79,6 +82,8 @@ struct Job<'a> {
     look: &'static str,
     tf: PathBuf,
     iso: Option<f64>,
+    /// Also ParaView's picture of the case ([`paraview_cases`]).
+    paraview: bool,
     /// `--unit-distance`, when not ParaView's default.
     unit: Option<f64>,
     size: &'a str,
@@ -89,6 +94,11 @@ impl Job<'_> {
     /// The case's base name, e.g. `synthetic30-iso`.
     fn stem(&self) -> String {
         format!("{}-{}", self.data.label.replace(':', ""), self.look)
+    }
+
+    /// Where the reference render on one rank saves its camera (a ParaView `.pvcc`).
+    fn camera_file(&self) -> PathBuf {
+        self.dir.join(format!("{}-camera.pvcc", self.stem()))
     }
 
     /// `tessera render` on `np` ranks with `backend` over black, and over white when `alpha`.
@@ -118,6 +128,11 @@ impl Job<'_> {
             }
             if let Some(u) = self.unit {
                 args.extend(["--unit-distance".to_string(), format!("{u:e}")]);
+            }
+            if backend == "reference" && np == 1 && *bg_name == "black" {
+                // The view as ParaView reads it, for ParaView's picture of the same case.
+                let cam = self.camera_file().display().to_string();
+                args.extend(["--save-camera".to_string(), cam]);
             }
             let argv: Vec<&str> = args.iter().map(String::as_str).collect();
             // One retry: an mpirun launch here now and then dies of something else (hwloc's GL
@@ -334,7 +349,49 @@ fn look_cases(job: &Job<'_>, runs: &[(&str, usize, bool)]) -> Result<Vec<Case>> 
         ];
         out.extend(compare_cases(job, &what, &got, &want, &params)?);
     }
+    if job.paraview {
+        out.extend(paraview_cases(job, &want)?);
+    }
     Ok(out)
+}
+
+/// ParaView 5.11's projected tetrahedra (pvbatch, one rank) of the case — the "smooth" look is
+/// `render.py`'s scene: Cool to Warm and the linear opacity ramp over the data range, ParaView's
+/// unit distance counted on the input cells — seen through the reference's own camera (its
+/// `.pvcc`, loaded by ParaView's reader), against the same reference: RGB over black, as
+/// ParaView's PNG is. None of these cases where pvbatch is absent.
+fn paraview_cases(job: &Job<'_>, want: &Shot) -> Result<Vec<Case>> {
+    let scene = crate::bench_paraview::scene(job.root, job.data)?;
+    let (w, h) = job
+        .size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
+        .with_context(|| format!("size {:?}", job.size))?;
+    let png = job.dir.join(format!("{}-paraview-P1.png", job.stem()));
+    let cam = job.camera_file();
+    let Some(r) =
+        crate::bench_paraview::render(job.root, job.data, &scene, 1, (w, h), 2, &png, Some(&cam))?
+    else {
+        return Ok(Vec::new());
+    };
+    let img = Rgba8Image::read_png(&png).with_context(|| png.display().to_string())?;
+    let got = Shot {
+        rgba: img.clone(),
+        black: img,
+        white: None,
+        frame_s: {
+            let mut t = r.seconds.clone();
+            t.sort_by(f64::total_cmp);
+            t.get(t.len() / 2).copied().unwrap_or(0.0)
+        },
+    };
+    let params = [
+        ("backend", "ParaView 5.11 projected tetrahedra".into()),
+        ("ranks", 1.into()),
+        ("against", "reference P=1".into()),
+        ("camera", cam.display().to_string().into()),
+    ];
+    compare_cases(job, "ParaView P=1", &got, want, &params)
 }
 
 /// A group of cases: data sets × looks at one size, each look's `runs` (backend, ranks, with
@@ -431,6 +488,8 @@ pub fn accuracy(root: &Path, quick: bool, out: &mut Vec<Case>) {
                         look,
                         tf,
                         iso: iso.then_some(lo + ISO_FRACTION * (hi - lo)),
+                        // ParaView draws the goal's smooth look (render.py's scene) beside.
+                        paraview: !quick && look == "smooth" && plan.unit_scale.is_none(),
                         unit: plan.unit_scale.map(|k| k * info.default_unit),
                         size: plan.size,
                         dir: dir.clone(),

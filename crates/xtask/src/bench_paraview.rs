@@ -261,8 +261,10 @@ fn pvbatch(root: &Path, script: &str, np: usize, args: &[String]) -> Result<Opti
 /// ParaView's whole frames of `scene` (data set `d`) at `width`×`height` on `np` ranks:
 /// projected tetrahedra after a camera reset, `frames` frames (the first a warm-up), the camera
 /// turning 360/frames degrees of azimuth before each, as `tessera render --frames` does; the
-/// last frame is written to `png`. The script checks the mapper and the tet count. None where
+/// last frame is written to `png`. With `camera` (a `.pvcc`), the view takes that camera after
+/// the reset and does not turn. The script checks the mapper and the tet count. None where
 /// pvbatch is absent.
+#[allow(clippy::too_many_arguments)]
 pub fn render(
     root: &Path,
     d: &DataSet,
@@ -271,12 +273,13 @@ pub fn render(
     (width, height): (u32, u32),
     frames: usize,
     png: &Path,
+    camera: Option<&Path>,
 ) -> Result<Option<Report>> {
     if !available() {
         return Ok(None);
     }
     let vtu = vtu_for(root, d)?;
-    let args = [
+    let mut args = vec![
         vtu.display().to_string(),
         format!("{width}x{height}"),
         frames.to_string(),
@@ -286,6 +289,9 @@ pub fn render(
         format!("tets={}", scene.tets),
         format!("png={}", png.display()),
     ];
+    if let Some(c) = camera {
+        args.push(format!("camera={}", c.display()));
+    }
     pvbatch(root, "render.py", np, &args)
 }
 
@@ -402,7 +408,7 @@ mod tests {
             let s = scene(&root, &d).unwrap();
             for np in [1, 2, 4] {
                 let png = root.join(format!("bench/tmp/paraview/e2e-P{np}.png"));
-                let r = render(&root, &d, &s, np, (256, 256), RUNS + 1, &png)
+                let r = render(&root, &d, &s, np, (256, 256), RUNS + 1, &png, None)
                     .unwrap()
                     .unwrap();
                 let p = partition(&root, &d, np, RUNS).unwrap().unwrap();

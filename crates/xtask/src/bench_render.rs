@@ -118,7 +118,8 @@ fn paraview_case(
 ) -> Result<Vec<Case>> {
     let png = paraview_png(root, tag);
     let _ = std::fs::remove_file(&png);
-    let Some(r) = crate::bench_paraview::render(root, d, scene, p, size, frames, &png)? else {
+    let Some(r) = crate::bench_paraview::render(root, d, scene, p, size, frames, &png, None)?
+    else {
         bail!("pvbatch vanished during the run");
     };
     let tets = r.cells.unwrap_or(scene.tets) as f64;
