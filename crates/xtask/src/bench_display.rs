@@ -318,6 +318,18 @@ pub fn display(root: &Path, quick: bool, out: &mut Vec<Case>) {
             }
         };
         let (moving_ms, still_ms) = (frame_ms(&lines, true), frame_ms(&lines, false));
+        // A still period too short for two intervals between status lines (a slow, loaded run)
+        // gives its rate from the still frames' own times, so that the case is always there.
+        let (still, still_from) = if still.is_empty() {
+            let rates = still_ms
+                .iter()
+                .filter(|&&m| m > 0.0)
+                .map(|m| 1e3 / m)
+                .collect();
+            (rates, "frame times")
+        } else {
+            (still, "status intervals")
+        };
         let mut cases = vec![param(Case::from_runs(
             format!("{name}, dragging (LOD)"),
             "frames/s",
@@ -325,11 +337,14 @@ pub fn display(root: &Path, quick: bool, out: &mut Vec<Case>) {
         ))
         .with_reference(10.0, "goal of issue 9")];
         if !still.is_empty() {
-            cases.push(param(Case::from_runs(
-                format!("{name}, still (full quality)"),
-                "frames/s",
-                still,
-            )));
+            cases.push(
+                param(Case::from_runs(
+                    format!("{name}, still (full quality)"),
+                    "frames/s",
+                    still,
+                ))
+                .param("from", still_from),
+            );
         }
         cases.push(param(Case::from_runs(
             format!("{name}, frame time dragging (LOD)"),
