@@ -498,36 +498,27 @@ fn a_saved_camera_renders_the_written_frame_again() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let p = |n: &str| dir.join(n).to_string_lossy().into_owned();
-    let wall = |out: &str| {
+    // After these moves, three frames turning 120° each: the third is written, its camera
+    // saved; a render with that camera file must give the same picture.
+    let render = |out: &str, extra: &[&str]| {
+        let o = p(out);
+        let mut args = vec!["render", "synthetic:6", "--size", "48x40", "--out", &o];
+        args.extend(extra);
+        let (code, _, err) = tessera(&args);
+        assert_eq!(code, 0, "{args:?}: {err}");
         image::open(dir.join(out).join("wall.png"))
             .unwrap()
             .to_rgba8()
     };
-    // Three frames turning 120° each after the moves: the third is written, its camera saved.
+    let moves = ["--azimuth", "25", "--elevation", "35", "--dolly", "1.3"];
     let (toml, pvcc) = (p("cam.toml"), p("cam.pvcc"));
-    for saved in [&toml, &pvcc] {
-        let out = p(&format!("moved-{}", saved.len()));
-        let args = [
-            "render",
-            "synthetic:6",
-            "--size",
-            "48x40",
-            "--azimuth",
-            "25",
-            "--elevation",
-            "35",
-            "--dolly",
-            "1.3",
-            "--frames",
-            "3",
-            "--out",
-            &out,
-            "--save-camera",
-            saved,
-        ];
-        let (code, _, err) = tessera(&args);
-        assert_eq!(code, 0, "{args:?}: {err}");
+    let mut written = Vec::new();
+    for (saved, out) in [(&toml, "moved-toml"), (&pvcc, "moved-pvcc")] {
+        let mut extra = moves.to_vec();
+        extra.extend(["--frames", "3", "--save-camera", saved]);
+        written.push(render(out, &extra));
     }
+    assert_eq!(written[0].as_raw(), written[1].as_raw());
     let text = std::fs::read_to_string(&pvcc).unwrap();
     assert!(
         text.starts_with("<?xml") && text.contains("<PVCameraConfiguration"),
@@ -536,45 +527,16 @@ fn a_saved_camera_renders_the_written_frame_again() {
     assert!(std::fs::read_to_string(&toml)
         .unwrap()
         .contains("focal_point"));
-    let moved = wall(&format!("moved-{}", toml.len()));
     for (saved, out) in [(&toml, "again-toml"), (&pvcc, "again-pvcc")] {
-        let o = p(out);
-        let args = [
-            "render",
-            "synthetic:6",
-            "--size",
-            "48x40",
-            "--camera",
-            saved,
-            "--out",
-            &o,
-        ];
-        let (code, _, err) = tessera(&args);
-        assert_eq!(code, 0, "{args:?}: {err}");
+        let again = render(out, &["--camera", saved]);
         assert_eq!(
-            wall(out).as_raw(),
-            moved.as_raw(),
+            again.as_raw(),
+            written[0].as_raw(),
             "{saved} renders another picture"
         );
     }
     // Not the first frame's camera: the written frame differs from a one-frame render.
-    let o = p("first");
-    let args = [
-        "render",
-        "synthetic:6",
-        "--size",
-        "48x40",
-        "--azimuth",
-        "25",
-        "--elevation",
-        "35",
-        "--dolly",
-        "1.3",
-        "--out",
-        &o,
-    ];
-    assert_eq!(tessera(&args).0, 0);
-    assert_ne!(wall("first").as_raw(), moved.as_raw());
+    assert_ne!(render("first", &moves).as_raw(), written[0].as_raw());
     one_error_line(
         &[
             "render",
