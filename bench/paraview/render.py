@@ -1,6 +1,6 @@
 """ParaView's projected tetrahedra, whole frames:
 pvbatch render.py MESH.vtu WxH FRAMES [array=NAME] [range=LO,HI] [unit=U] [tets=N] [png=FILE]
-                  [camera=FILE.pvcc]
+                  [camera=FILE.pvcc] [tf=FILE.json]
 
 The scene `tessera render` draws by default: the array NAME (default the first point array; a
 vector renders its magnitude) coloured with the "Cool to Warm" preset and the linear opacity
@@ -17,7 +17,9 @@ there); before each of frames 1..FRAMES-1 the camera turns 360/FRAMES degrees of
 the image on rank 0). PNG, if given, receives the last frame (the same camera as Tessera's last).
 With camera=FILE.pvcc (a ParaView camera file, as `tessera render --save-camera` writes), the
 view takes that camera after the reset, through ParaView's own reader, and does not turn: every
-frame, and the PNG, shows that view.
+frame, and the PNG, shows that view. With tf=FILE.json (a ParaView colour-map preset with its
+opacity "Points", in data coordinates, as Tessera's `to_paraview_json` writes it), that colour
+map, colour space and opacity function replace Cool to Warm and the ramp.
 Run it as `mpirun -np P pvbatch render.py ...` for P ranks, under an X server (xvfb-run) whose
 screen holds the view, with PV_DEBUG_SKIP_OPENGL_VERSION_CHECK=1 (ParaView's start-up probe of
 OpenGL on every rank otherwise fails now and then under mpirun here).
@@ -33,7 +35,7 @@ import common
 
 VTK_TETRA = 10
 
-a = common.args(["mesh", "size", "frames"], ["array", "range", "unit", "tets", "png", "camera"])
+a = common.args(["mesh", "size", "frames"], ["array", "range", "unit", "tets", "png", "camera", "tf"])
 try:
     width, height = (int(v) for v in a["size"].lower().split("x"))
     frames = int(a["frames"])
@@ -78,12 +80,26 @@ disp.SetRepresentationType("Volume")
 disp.SelectMapper = "Projected tetra"
 ColorBy(disp, ("POINTS", array, "Magnitude") if components > 1 else ("POINTS", array))
 lut = GetColorTransferFunction(array)
-lut.ApplyPreset("Cool to Warm", True)
-lut.AutomaticRescaleRangeMode = "Never"
-lut.RescaleTransferFunction(lo, hi)
 pwf = GetOpacityTransferFunction(array)
-pwf.Points = [lo, 0.0, 0.5, 0.0, hi, 1.0, 0.5, 0.0]
-pwf.RescaleTransferFunction(lo, hi)
+if a.get("tf"):
+    import json
+
+    try:
+        with open(a["tf"]) as f:
+            preset = json.load(f)
+        preset = preset[0] if isinstance(preset, list) else preset
+        lut.AutomaticRescaleRangeMode = "Never"
+        lut.ColorSpace = preset["ColorSpace"]
+        lut.RGBPoints = preset["RGBPoints"]
+        pwf.Points = preset["Points"]
+    except (OSError, ValueError, KeyError, IndexError) as e:
+        common.fail("%s: not a colour-map preset with opacity points: %s" % (a["tf"], e))
+else:
+    lut.ApplyPreset("Cool to Warm", True)
+    lut.AutomaticRescaleRangeMode = "Never"
+    lut.RescaleTransferFunction(lo, hi)
+    pwf.Points = [lo, 0.0, 0.5, 0.0, hi, 1.0, 0.5, 0.0]
+    pwf.RescaleTransferFunction(lo, hi)
 if "unit" in a:
     disp.ScalarOpacityUnitDistance = float(a["unit"])
 view.ResetCamera()

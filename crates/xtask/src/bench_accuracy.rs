@@ -4,10 +4,11 @@
 //! and synthetic:30 with a smooth, a sharp-peaked and a near-opaque transfer function and the
 //! smooth one with an opaque isosurface inside: PSNR (goal ≥ 40 dB) and max channel error
 //! (goal ≤ 8/255) on the RGBA8 result; plus, beyond the goal, the near-opaque function at a
-//! tenth of the unit distance. Beside the smooth look at 800×800, where pvbatch is installed,
-//! ParaView 5.11's own picture of the same case through the same camera (the reference's
-//! `--save-camera` file), against the same reference: how far ParaView's projected tetrahedra
-//! are from the ground truth that Tessera is held to.
+//! tenth of the unit distance. Beside every look without an isosurface, where pvbatch is
+//! installed, ParaView 5.11's own picture of the same case — the same transfer function and
+//! unit distance, the same camera (the reference's `--save-camera` file) — against the same
+//! reference: how far ParaView's projected tetrahedra are from the ground truth that Tessera
+//! is held to.
 //!
 //! The PNGs `tessera` writes are opaque (composited over the background), so a render is made
 //! over black and over white and the premultiplied RGBA8 result is rebuilt from the pair
@@ -355,13 +356,21 @@ fn look_cases(job: &Job<'_>, runs: &[(&str, usize, bool)]) -> Result<Vec<Case>> 
     Ok(out)
 }
 
-/// ParaView 5.11's projected tetrahedra (pvbatch, one rank) of the case — the "smooth" look is
-/// `render.py`'s scene: Cool to Warm and the linear opacity ramp over the data range, ParaView's
-/// unit distance counted on the input cells — seen through the reference's own camera (its
-/// `.pvcc`, loaded by ParaView's reader), against the same reference: RGB over black, as
-/// ParaView's PNG is. None of these cases where pvbatch is absent.
+/// ParaView 5.11's projected tetrahedra (pvbatch, one rank) of the case: the same transfer
+/// function (exported as a ParaView preset JSON, rescaled to the data range as `tessera` does)
+/// and unit distance, seen through the reference's own camera (its `.pvcc`, loaded by
+/// ParaView's reader), against the same reference: RGB over black, as ParaView's PNG is. None
+/// of these cases where pvbatch is absent.
 fn paraview_cases(job: &Job<'_>, want: &Shot) -> Result<Vec<Case>> {
-    let scene = crate::bench_paraview::scene(job.root, job.data)?;
+    let mut scene = crate::bench_paraview::scene(job.root, job.data)?;
+    if let Some(u) = job.unit {
+        scene.unit_distance = u;
+    }
+    let mut tf = renderer::TransferFunction::load(&job.tf)?;
+    tf.rescale(scene.range.0, scene.range.1);
+    let tf_json = job.dir.join(format!("{}-paraview-tf.json", job.stem()));
+    std::fs::write(&tf_json, tf.to_paraview_json())
+        .with_context(|| format!("cannot write {}", tf_json.display()))?;
     let (w, h) = job
         .size
         .split_once('x')
@@ -369,9 +378,9 @@ fn paraview_cases(job: &Job<'_>, want: &Shot) -> Result<Vec<Case>> {
         .with_context(|| format!("size {:?}", job.size))?;
     let png = job.dir.join(format!("{}-paraview-P1.png", job.stem()));
     let cam = job.camera_file();
-    let Some(r) =
-        crate::bench_paraview::render(job.root, job.data, &scene, 1, (w, h), 2, &png, Some(&cam))?
-    else {
+    let views = (Some(cam.as_path()), Some(tf_json.as_path()));
+    let pv = crate::bench_paraview::render(job.root, job.data, &scene, 1, (w, h), 2, &png, views)?;
+    let Some(r) = pv else {
         return Ok(Vec::new());
     };
     let img = Rgba8Image::read_png(&png).with_context(|| png.display().to_string())?;
@@ -488,8 +497,8 @@ pub fn accuracy(root: &Path, quick: bool, out: &mut Vec<Case>) {
                         look,
                         tf,
                         iso: iso.then_some(lo + ISO_FRACTION * (hi - lo)),
-                        // ParaView draws the goal's smooth look (render.py's scene) beside.
-                        paraview: !quick && look == "smooth" && plan.unit_scale.is_none(),
+                        // ParaView draws every look without an isosurface beside.
+                        paraview: !quick && !iso,
                         unit: plan.unit_scale.map(|k| k * info.default_unit),
                         size: plan.size,
                         dir: dir.clone(),

@@ -262,7 +262,8 @@ fn pvbatch(root: &Path, script: &str, np: usize, args: &[String]) -> Result<Opti
 /// projected tetrahedra after a camera reset, `frames` frames (the first a warm-up), the camera
 /// turning 360/frames degrees of azimuth before each, as `tessera render --frames` does; the
 /// last frame is written to `png`. With `camera` (a `.pvcc`), the view takes that camera after
-/// the reset and does not turn. The script checks the mapper and the tet count. None where
+/// the reset and does not turn; with `tf` (a ParaView preset JSON with opacity points), that
+/// transfer function replaces the default. The script checks the mapper and the tet count. None where
 /// pvbatch is absent.
 #[allow(clippy::too_many_arguments)]
 pub fn render(
@@ -273,7 +274,7 @@ pub fn render(
     (width, height): (u32, u32),
     frames: usize,
     png: &Path,
-    camera: Option<&Path>,
+    (camera, tf): (Option<&Path>, Option<&Path>),
 ) -> Result<Option<Report>> {
     if !available() {
         return Ok(None);
@@ -291,6 +292,9 @@ pub fn render(
     ];
     if let Some(c) = camera {
         args.push(format!("camera={}", c.display()));
+    }
+    if let Some(t) = tf {
+        args.push(format!("tf={}", t.display()));
     }
     pvbatch(root, "render.py", np, &args)
 }
@@ -408,7 +412,7 @@ mod tests {
             let s = scene(&root, &d).unwrap();
             for np in [1, 2, 4] {
                 let png = root.join(format!("bench/tmp/paraview/e2e-P{np}.png"));
-                let r = render(&root, &d, &s, np, (256, 256), RUNS + 1, &png, None)
+                let r = render(&root, &d, &s, np, (256, 256), RUNS + 1, &png, (None, None))
                     .unwrap()
                     .unwrap();
                 let p = partition(&root, &d, np, RUNS).unwrap().unwrap();
