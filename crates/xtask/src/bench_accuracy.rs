@@ -356,11 +356,11 @@ fn look_cases(job: &Job<'_>, runs: &[(&str, usize, bool)]) -> Result<Vec<Case>> 
     Ok(out)
 }
 
-/// ParaView 5.11's projected tetrahedra (pvbatch, one rank) of the case: the same transfer
-/// function (exported as a ParaView preset JSON, rescaled to the data range as `tessera` does)
-/// and unit distance, seen through the reference's own camera (its `.pvcc`, loaded by
-/// ParaView's reader), against the same reference: RGB over black, as ParaView's PNG is. None
-/// of these cases where pvbatch is absent.
+/// ParaView 5.11's projected tetrahedra (pvbatch, on 1 and 3 ranks) of the case: the same
+/// transfer function (exported as a ParaView preset JSON, rescaled to the data range as
+/// `tessera` does) and unit distance, seen through the reference's own camera (its `.pvcc`,
+/// loaded by ParaView's reader), against the same reference: RGB over black, as ParaView's
+/// PNG is. None of these cases where pvbatch is absent.
 fn paraview_cases(job: &Job<'_>, want: &Shot) -> Result<Vec<Case>> {
     let mut scene = crate::bench_paraview::scene(job.root, job.data)?;
     if let Some(u) = job.unit {
@@ -376,32 +376,45 @@ fn paraview_cases(job: &Job<'_>, want: &Shot) -> Result<Vec<Case>> {
         .split_once('x')
         .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
         .with_context(|| format!("size {:?}", job.size))?;
-    let png = job.dir.join(format!("{}-paraview-P1.png", job.stem()));
     let cam = job.camera_file();
     let views = (Some(cam.as_path()), Some(tf_json.as_path()));
-    let pv = crate::bench_paraview::render(job.root, job.data, &scene, 1, (w, h), 2, &png, views)?;
-    let Some(r) = pv else {
-        return Ok(Vec::new());
-    };
-    let img = Rgba8Image::read_png(&png).with_context(|| png.display().to_string())?;
-    let got = Shot {
-        rgba: img.clone(),
-        black: img,
-        white: None,
-        frame_s: {
-            let mut t = r.seconds.clone();
-            t.sort_by(f64::total_cmp);
-            t.get(t.len() / 2).copied().unwrap_or(0.0)
-        },
-    };
-    let params = [
-        ("backend", "ParaView 5.11 projected tetrahedra".into()),
-        ("ranks", 1.into()),
-        ("against", "reference P=1".into()),
-        ("camera", cam.display().to_string().into()),
-    ];
-    compare_cases(job, "ParaView P=1", &got, want, &params)
+    let mut out = Vec::new();
+    // One rank, and three as the goal's parallel runs (ParaView's own ordered compositing).
+    for np in PARAVIEW_RANKS {
+        let png = job.dir.join(format!("{}-paraview-P{np}.png", job.stem()));
+        let pv =
+            crate::bench_paraview::render(job.root, job.data, &scene, np, (w, h), 2, &png, views)?;
+        let Some(r) = pv else {
+            return Ok(Vec::new());
+        };
+        let img = Rgba8Image::read_png(&png).with_context(|| png.display().to_string())?;
+        let mut t = r.seconds.clone();
+        t.sort_by(f64::total_cmp);
+        let got = Shot {
+            rgba: img.clone(),
+            black: img,
+            white: None,
+            frame_s: t.get(t.len() / 2).copied().unwrap_or(0.0),
+        };
+        let params = [
+            ("backend", "ParaView 5.11 projected tetrahedra".into()),
+            ("ranks", np.into()),
+            ("against", "reference P=1".into()),
+            ("camera", cam.display().to_string().into()),
+        ];
+        out.extend(compare_cases(
+            job,
+            &format!("ParaView P={np}"),
+            &got,
+            want,
+            &params,
+        )?);
+    }
+    Ok(out)
 }
+
+/// The rank counts ParaView renders each accuracy case on.
+const PARAVIEW_RANKS: [usize; 2] = [1, 3];
 
 /// A group of cases: data sets × looks at one size, each look's `runs` (backend, ranks, with
 /// alpha) against the reference on one rank, and the unit distance as a fraction of
