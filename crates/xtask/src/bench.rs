@@ -86,18 +86,32 @@ pub struct Reference {
     pub source: String,
 }
 
+/// The median of `sorted` (ascending): the middle value, or the mean of the two middle ones;
+/// NaN for none.
+fn median_of_sorted(sorted: &[f64]) -> f64 {
+    let n = sorted.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        sorted[n / 2]
+    } else {
+        0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
+    }
+}
+
+/// The median of `runs`, as a case reports it.
+pub fn median(runs: &[f64]) -> f64 {
+    let mut sorted = runs.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    median_of_sorted(&sorted)
+}
+
 impl Case {
     /// A case from timed runs (warm-up already discarded by the caller).
     pub fn from_runs(name: impl Into<String>, unit: impl Into<String>, mut runs: Vec<f64>) -> Case {
         let mut sorted = runs.clone();
         sorted.sort_by(f64::total_cmp);
-        let median = if sorted.is_empty() {
-            f64::NAN
-        } else if sorted.len() % 2 == 1 {
-            sorted[sorted.len() / 2]
-        } else {
-            0.5 * (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2])
-        };
+        let median = median_of_sorted(&sorted);
         runs.shrink_to_fit();
         Case {
             name: name.into(),

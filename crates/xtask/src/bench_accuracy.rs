@@ -377,7 +377,10 @@ fn paraview_cases(job: &Job<'_>, want: &Shot) -> Result<Vec<Case>> {
         .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
         .with_context(|| format!("size {:?}", job.size))?;
     let cam = job.camera_file();
-    let views = (Some(cam.as_path()), Some(tf_json.as_path()));
+    let views = crate::bench_paraview::ViewFiles {
+        camera: Some(&cam),
+        tf: Some(&tf_json),
+    };
     let mut out = Vec::new();
     // One rank, and three as the goal's parallel runs (ParaView's own ordered compositing).
     for np in PARAVIEW_RANKS {
@@ -388,13 +391,11 @@ fn paraview_cases(job: &Job<'_>, want: &Shot) -> Result<Vec<Case>> {
             return Ok(Vec::new());
         };
         let img = Rgba8Image::read_png(&png).with_context(|| png.display().to_string())?;
-        let mut t = r.seconds.clone();
-        t.sort_by(f64::total_cmp);
         let got = Shot {
             rgba: img.clone(),
             black: img,
             white: None,
-            frame_s: t.get(t.len() / 2).copied().unwrap_or(0.0),
+            frame_s: crate::bench::median(&r.seconds),
         };
         let params = [
             ("backend", "ParaView 5.11 projected tetrahedra".into()),

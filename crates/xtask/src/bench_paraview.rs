@@ -258,12 +258,18 @@ fn pvbatch(root: &Path, script: &str, np: usize, args: &[String]) -> Result<Opti
     Ok(Some(r))
 }
 
+/// Files that replace render.py's defaults: a camera (`.pvcc`; the view then does not turn)
+/// and a transfer function (a ParaView preset JSON with opacity points).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ViewFiles<'a> {
+    pub camera: Option<&'a Path>,
+    pub tf: Option<&'a Path>,
+}
+
 /// ParaView's whole frames of `scene` (data set `d`) at `width`×`height` on `np` ranks:
 /// projected tetrahedra after a camera reset, `frames` frames (the first a warm-up), the camera
 /// turning 360/frames degrees of azimuth before each, as `tessera render --frames` does; the
-/// last frame is written to `png`. With `camera` (a `.pvcc`), the view takes that camera after
-/// the reset and does not turn; with `tf` (a ParaView preset JSON with opacity points), that
-/// transfer function replaces the default. The script checks the mapper and the tet count. None where
+/// last frame is written to `png`; `views` may replace the camera and the transfer function. The script checks the mapper and the tet count. None where
 /// pvbatch is absent.
 #[allow(clippy::too_many_arguments)]
 pub fn render(
@@ -274,7 +280,7 @@ pub fn render(
     (width, height): (u32, u32),
     frames: usize,
     png: &Path,
-    (camera, tf): (Option<&Path>, Option<&Path>),
+    views: ViewFiles<'_>,
 ) -> Result<Option<Report>> {
     if !available() {
         return Ok(None);
@@ -290,10 +296,10 @@ pub fn render(
         format!("tets={}", scene.tets),
         format!("png={}", png.display()),
     ];
-    if let Some(c) = camera {
+    if let Some(c) = views.camera {
         args.push(format!("camera={}", c.display()));
     }
-    if let Some(t) = tf {
+    if let Some(t) = views.tf {
         args.push(format!("tf={}", t.display()));
     }
     pvbatch(root, "render.py", np, &args)
@@ -412,9 +418,18 @@ mod tests {
             let s = scene(&root, &d).unwrap();
             for np in [1, 2, 4] {
                 let png = root.join(format!("bench/tmp/paraview/e2e-P{np}.png"));
-                let r = render(&root, &d, &s, np, (256, 256), RUNS + 1, &png, (None, None))
-                    .unwrap()
-                    .unwrap();
+                let r = render(
+                    &root,
+                    &d,
+                    &s,
+                    np,
+                    (256, 256),
+                    RUNS + 1,
+                    &png,
+                    ViewFiles::default(),
+                )
+                .unwrap()
+                .unwrap();
                 let p = partition(&root, &d, np, RUNS).unwrap().unwrap();
                 assert_eq!((r.seconds.len(), p.seconds.len()), (RUNS, RUNS));
                 assert_eq!(r.cells, Some(s.tets));

@@ -118,8 +118,16 @@ fn paraview_case(
 ) -> Result<Vec<Case>> {
     let png = paraview_png(root, tag);
     let _ = std::fs::remove_file(&png);
-    let Some(r) =
-        crate::bench_paraview::render(root, d, scene, p, size, frames, &png, (None, None))?
+    let Some(r) = crate::bench_paraview::render(
+        root,
+        d,
+        scene,
+        p,
+        size,
+        frames,
+        &png,
+        crate::bench_paraview::ViewFiles::default(),
+    )?
     else {
         bail!("pvbatch vanished during the run");
     };
