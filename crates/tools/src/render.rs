@@ -39,6 +39,20 @@ fn wall_of(a: &RenderArgs) -> Result<Wall> {
     }
 }
 
+/// This rank's piece and what the job learnt making it (read and partitioned, or loaded
+/// from a saved partition).
+struct Pieces {
+    mesh: mesh::TetMesh,
+    surface: mesh::Surface,
+    tree: partition::KdTree,
+    tets_in: u64,
+    tets_partitioned: u64,
+    data_range: (f64, f64),
+    partition_s: f64,
+    /// The rendered array's name and the mesh's other arrays, for messages.
+    names: Option<(String, Vec<String>)>,
+}
+
 /// The compositing options that do not change per frame.
 struct Plan {
     over: bool,
@@ -282,30 +296,21 @@ impl<'c> Session<'c> {
             (Some(_), Some(dir)) => dir.join("partition.pvtu").to_string_lossy().into_owned(),
             _ => mesh_arg.to_string(),
         };
-        let (
-            part_mesh,
-            part_surface,
-            tree,
-            tets_in,
-            tets_partitioned,
-            data_range,
-            partition_s,
-            names,
-        ) = match saved {
+        let pieces = match saved {
             Some((m, tree, names)) => {
                 let mut n = [m.tets.len() as u64];
                 comm.allreduce_u64(&mut n, comm::ReduceOp::Sum)?;
                 let range = setup::global_range(comm, &m)?;
-                (
-                    m,
-                    mesh::Surface::default(),
+                Pieces {
+                    mesh: m,
+                    surface: mesh::Surface::default(),
                     tree,
-                    n[0],
-                    n[0],
-                    range,
-                    0.0,
+                    tets_in: n[0],
+                    tets_partitioned: n[0],
+                    data_range: range,
+                    partition_s: 0.0,
                     names,
-                )
+                }
             }
             None => {
                 let read = (|| -> Result<_> {
@@ -340,18 +345,28 @@ impl<'c> Session<'c> {
                 );
                 let parted = phase(comm, parted)?;
                 let partition_s = t0.elapsed().as_secs_f64();
-                (
-                    parted.mesh,
-                    parted.surface,
-                    parted.tree,
-                    tets_in[0],
-                    parted.stats.tets_total,
+                Pieces {
+                    mesh: parted.mesh,
+                    surface: parted.surface,
+                    tree: parted.tree,
+                    tets_in: tets_in[0],
+                    tets_partitioned: parted.stats.tets_total,
                     data_range,
                     partition_s,
                     names,
-                )
+                }
             }
         };
+        let Pieces {
+            mesh: part_mesh,
+            surface: part_surface,
+            tree,
+            tets_in,
+            tets_partitioned,
+            data_range,
+            partition_s,
+            names,
+        } = pieces;
         // Rank 0 says why a constant scalar's volume shows nothing (read or saved alike).
         let warning =
             setup::constant_scalar_warning(mesh_arg, names.as_ref(), data_range, a.range.is_some());
