@@ -233,9 +233,9 @@ pub struct RenderArgs {
     /// Opacity unit distance (default ParaView's: diagonal / cbrt(input cells)).
     #[arg(long, allow_negative_numbers = true)]
     pub unit_distance: Option<f64>,
-    /// Background R,G,B in 0..1.
-    #[arg(long, value_delimiter = ',', default_value = "0,0,0")]
-    pub background: Vec<f64>,
+    /// Background R,G,B in 0..1 (default black; with --wall, the wall file's background).
+    #[arg(long, value_delimiter = ',')]
+    pub background: Option<Vec<f64>>,
     /// Camera file: Tessera's TOML or a ParaView camera file (.pvcc, what ParaView's Adjust
     /// Camera dialog saves); otherwise ParaView's reset camera, then the moves below in order.
     #[arg(long)]

@@ -42,6 +42,15 @@ pub fn run_display(
     if a.save_camera.is_some() {
         bail!("--save-camera is for `tessera render`; here the panel (--panel) saves the camera");
     }
+    if a.frames != 1 {
+        bail!(
+            "--frames is for `tessera render`; here the frames go on until the window closes, `q`, or the --script's `key q`"
+        );
+    }
+    if a.backend == "help" {
+        print!("{}", crate::backends::help());
+        return Ok(());
+    }
     let comm = crate::job::start_mpi()?;
     run_on(&comm, mesh, a, i)
 }
@@ -258,6 +267,10 @@ pub fn run_on(
     let mut lod_scale = LodScale::default();
     // The detail and camera of the last frame shown.
     let mut last_shown: Option<(bool, Camera)> = None;
+    // For --stats, this rank's row of every frame; for --out, the last full-quality frame's
+    // tiles (the same frames on every rank, so `full_shown` agrees everywhere).
+    let mut rows = Vec::new();
+    let (mut last_full, mut full_shown) = (Vec::new(), false);
     loop {
         let frame_t = Instant::now();
         let t = start.elapsed().as_secs_f64();
@@ -385,6 +398,10 @@ pub fn run_on(
         } else {
             None
         };
+        rows.push(session.rank_frame(&times, frame_t.elapsed().as_secs_f64()));
+        if !reduced {
+            (last_full, full_shown) = (outs, true);
+        }
         if let Some(l) = link.as_mut() {
             l.after_frame(shot, tf_changed.then(|| session.transfer_function()));
             l.status(panel::Status {
@@ -414,6 +431,20 @@ pub fn run_on(
                 w.set_status(state.status.then_some(line));
             }
         }
+    }
+    // --stats: every frame shown; --out: the last full-quality one (nothing before the first).
+    let out_args;
+    let a = if full_shown {
+        a
+    } else {
+        out_args = RenderArgs {
+            out: None,
+            ..a.clone()
+        };
+        &out_args
+    };
+    if a.out.is_some() || a.stats.is_some() {
+        crate::render::finish(&session, a, &rows, &last_full, false)?;
     }
     Ok(())
 }

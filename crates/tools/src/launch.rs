@@ -14,6 +14,15 @@ pub fn env_rank() -> usize {
     .unwrap_or(0)
 }
 
+/// How many ranks the launcher started in all (Open MPI, MPICH/PMI, Slurm); 1 without one.
+pub fn env_world_size() -> usize {
+    ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "SLURM_NTASKS"]
+        .iter()
+        .find_map(|k| std::env::var(k).ok()?.parse().ok())
+        .filter(|&n: &usize| n > 0)
+        .unwrap_or(1)
+}
+
 /// How many ranks of this job the launcher put on this host (Open MPI, MPICH/PMI, Slurm); 1
 /// without a launcher.
 pub fn env_local_size() -> usize {

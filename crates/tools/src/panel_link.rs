@@ -292,7 +292,7 @@ impl PanelLink {
     /// and publishes the function when it changed.
     pub fn after_frame(
         &mut self,
-        shot: Option<(u32, u32, Vec<u8>)>,
+        shot: Option<crate::render::WallImage>,
         changed: Option<&TransferFunction>,
     ) {
         if let Some(tf) = changed {

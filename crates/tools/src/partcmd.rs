@@ -52,13 +52,15 @@ pub fn run(
     if let Some(dir) = write {
         // The real partition over this job's ranks, saved for `tessera render DIR`.
         let opts = partition::PartitionOptions { rule };
+        let mut input_tets = [loaded.mesh.tets.len() as u64];
+        comm.allreduce_u64(&mut input_tets, comm::ReduceOp::Sum)?;
         let parted = phase(
             comm,
             partition::partition(comm, loaded.mesh, loaded.surface, &opts),
         )?;
         phase(
             comm,
-            crate::saved::save(comm, dir, &parted.mesh, &parted.tree),
+            crate::saved::save(comm, dir, &parted.mesh, &parted.tree, input_tets[0]),
         )?;
         if rank == 0 {
             eprintln!(

@@ -126,10 +126,13 @@ pub fn render(mesh_arg: &str, a: &RenderArgs, wall: Option<Wall>) -> Result<()> 
     Ok(())
 }
 
+/// A stitched wall: width, height and RGBA8 pixels, rows top first.
+pub type WallImage = (u32, u32, Vec<u8>);
+
 /// What a pipeline run hands back: the stitched wall (RGBA8, on rank 0, when asked for or
 /// written) and the statistics (complete on rank 0).
 pub struct Outcome {
-    pub wall: Option<(u32, u32, Vec<u8>)>,
+    pub wall: Option<WallImage>,
     /// One line of timing, for rank 0 to print.
     pub summary: String,
     pub frames: usize,
@@ -258,7 +261,10 @@ impl<'c> Session<'c> {
             };
             wall.check_world(size).map_err(anyhow::Error::msg)?;
             let plan = plan(a, wall.tiles.len())?;
-            let background = setup::rgb(&a.background, "--background")?;
+            let background = match &a.background {
+                Some(v) => Some(setup::rgb(v, "--background")?),
+                None => None,
+            };
             let spec = ArraySpec::parse(a.array.as_deref())?;
             if a.frames == 0 {
                 bail!("--frames must be at least 1");
@@ -277,19 +283,22 @@ impl<'c> Session<'c> {
         // partitioned.
         use crate::saved::Saved;
         let saved_dir = crate::saved::saved_dir(mesh_arg);
-        let (saved, saved_cells) = match &saved_dir {
+        let (saved, saved_cells, saved_input_tets) = match &saved_dir {
             Some(dir) => {
-                let loaded = crate::saved::load(comm, dir).and_then(|l| match l {
-                    Saved::Piece(..) if !a.surface.is_empty() => bail!("--surface cannot be combined with a saved partition yet: render the original mesh"),
-                    Saved::Piece(m, tree) => {
-                        let names = setup::scalar_names(&m, &spec);
-                        Ok((Some((setup::select_scalar(m, &spec, mesh_arg)?, tree, names)), None))
+                let loaded = crate::saved::load(comm, dir).and_then(|l| {
+                    let n = l.input_tets;
+                    match l.saved {
+                        Saved::Piece(..) if !a.surface.is_empty() => bail!("--surface cannot be combined with a saved partition yet: render the original mesh"),
+                        Saved::Piece(m, tree) => {
+                            let names = setup::scalar_names(&m, &spec);
+                            Ok((Some((setup::select_scalar(m, &spec, mesh_arg)?, tree, names)), None, n))
+                        }
+                        Saved::Other { source_cells } => Ok((None, Some(source_cells), n)),
                     }
-                    Saved::Other { source_cells } => Ok((None, Some(source_cells))),
                 });
                 phase(comm, loaded)?
             }
-            None => (None, None),
+            None => (None, None, None),
         };
         // Read a saved partition's .pvtu when it was saved for another rank count.
         let mesh_arg = &match (&saved_cells, &saved_dir) {
@@ -305,7 +314,7 @@ impl<'c> Session<'c> {
                     mesh: m,
                     surface: mesh::Surface::default(),
                     tree,
-                    tets_in: n[0],
+                    tets_in: saved_input_tets.unwrap_or(n[0]),
                     tets_partitioned: n[0],
                     data_range: range,
                     partition_s: 0.0,
@@ -349,7 +358,8 @@ impl<'c> Session<'c> {
                     mesh: parted.mesh,
                     surface: parted.surface,
                     tree: parted.tree,
-                    tets_in: tets_in[0],
+                    // A saved partition re-read for another rank count: its input's tets.
+                    tets_in: saved_input_tets.unwrap_or(tets_in[0]),
                     tets_partitioned: parted.stats.tets_total,
                     data_range,
                     partition_s,
@@ -383,11 +393,13 @@ impl<'c> Session<'c> {
             Ok((piece, opaque, by, tf))
         })();
         let (piece, opaque, opaque_scalars, tf) = phase(comm, scene)?;
+        // The camera frames the volume and the surfaces; ParaView's default unit distance is
+        // the volume's own (its data set's bounds).
         let bounds = setup::global_bounds(comm, &[part_mesh.bounds(), part_surface.bounds()])?;
         let unit_distance = match a.unit_distance {
             Some(u) => u,
             None => renderer::transfer::default_unit_distance(
-                bounds.diagonal(),
+                setup::global_bounds(comm, &[part_mesh.bounds()])?.diagonal(),
                 part_mesh.source_cells.max(1),
             ),
         };
@@ -422,12 +434,8 @@ impl<'c> Session<'c> {
                 display_rank: t.display_rank,
             })
             .collect();
-        let bg = wall.background;
-        let background = if a.wall.is_some() && background == [0.0; 3] {
-            bg
-        } else {
-            background
-        };
+        // --background, else the wall file's (black without --wall).
+        let background = background.unwrap_or(wall.background);
         Ok(Session {
             comm,
             wall,
@@ -549,7 +557,7 @@ impl<'c> Session<'c> {
         &self,
         root: usize,
         outs: &[compositor::TileOutput],
-    ) -> Result<Option<(u32, u32, Vec<u8>)>> {
+    ) -> Result<Option<WallImage>> {
         gather_wall(self.comm, root, &self.wall, outs, None)
     }
 
@@ -591,6 +599,22 @@ impl<'c> Session<'c> {
         cam: &geom::camera::Camera,
     ) -> Result<(Vec<compositor::TileOutput>, FrameTimes)> {
         self.frame_at(cam, Detail::Full)
+    }
+
+    /// This rank's row of the statistics for a frame that took `frame_s` in all.
+    pub fn rank_frame(&self, t: &FrameTimes, frame_s: f64) -> RankFrame {
+        RankFrame {
+            row: RankStats {
+                rank: self.comm.rank(),
+                render_s: t.render_s,
+                composite_s: t.composite_s,
+                bytes_sent: t.bytes_sent,
+                tets: self.scene.piece.tets.len() as u64,
+                footprint_px: t.footprint_px,
+            },
+            stages: t.stages,
+            frame_s,
+        }
     }
 
     /// [`Session::frame`] at `detail`: a reduced frame draws the coarse stand-in (when
@@ -727,59 +751,10 @@ pub fn run_pipeline(
         cam.azimuth(360.0 * f as f64 / a.frames as f64);
         last_camera = cam;
         let (outs, t) = session.frame(&cam)?;
-        let frame_s = frame_t.elapsed().as_secs_f64();
-        let row = RankStats {
-            rank,
-            render_s: t.render_s,
-            composite_s: t.composite_s,
-            bytes_sent: t.bytes_sent,
-            tets: session.scene.piece.tets.len() as u64,
-            footprint_px: t.footprint_px,
-        };
-        rows.push(RankFrame {
-            row,
-            stages: t.stages,
-            frame_s,
-        });
+        rows.push(session.rank_frame(&t, frame_t.elapsed().as_secs_f64()));
         last = outs;
     }
-    let wall = session.wall().clone();
-    let (tets_in, tets_partitioned, partition_s) = (
-        session.tets_in,
-        session.tets_partitioned,
-        session.partition_s,
-    );
-    let backend_name = session.backend.name().to_string();
-    let frames = crate::stats::frames(comm, &rows)?;
-
-    let mut stitched = None;
-    if a.out.is_some() || collect_wall {
-        let written = write_outputs(comm, &wall, a.out.as_deref(), &last);
-        stitched = phase(comm, written)?;
-    }
-    let mut frame_times: Vec<f64> = frames.iter().map(|f| f.frame_s).collect();
-    let median_frame_s = crate::stats::median(&mut frame_times);
-    let stats = Stats {
-        schema: "tessera.stats/1",
-        ranks: size,
-        tets_in,
-        tets_partitioned,
-        partition_s,
-        median_frame_s,
-        tets_per_s: tets_in as f64 / median_frame_s,
-        frames,
-        backend: backend_name,
-        threads: rayon::current_num_threads(),
-    };
-    if let Some(p) = &a.stats {
-        let w = if rank == 0 {
-            std::fs::write(p, serde_json::to_string_pretty(&stats)?)
-                .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", p.display()))
-        } else {
-            Ok(())
-        };
-        phase(comm, w)?;
-    }
+    let (stitched, stats) = finish(&session, a, &rows, &last, collect_wall)?;
     if let Some(p) = &a.save_camera {
         let w = if rank == 0 {
             std::fs::write(p, camera_file_text(&last_camera, p))
@@ -807,6 +782,59 @@ pub fn run_pipeline(
     })
 }
 
+/// After a run of frames (`rows`, this rank's, one per frame): `--out` gets the tiles and the
+/// stitched wall of `last` (a frame's tile outputs), `--stats` the statistics; returns the
+/// wall (on rank 0, when written or `collect_wall`) and the statistics (complete on rank 0).
+/// Collective.
+pub fn finish(
+    session: &Session<'_>,
+    a: &RenderArgs,
+    rows: &[RankFrame],
+    last: &[compositor::TileOutput],
+    collect_wall: bool,
+) -> Result<(Option<WallImage>, Stats)> {
+    let comm = session.comm;
+    let (rank, size) = (comm.rank(), comm.size());
+    let wall = session.wall().clone();
+    let (tets_in, tets_partitioned, partition_s) = (
+        session.tets_in,
+        session.tets_partitioned,
+        session.partition_s,
+    );
+    let backend_name = session.backend.name().to_string();
+    let frames = crate::stats::frames(comm, rows)?;
+
+    let mut stitched = None;
+    if a.out.is_some() || collect_wall {
+        let written = write_outputs(comm, &wall, a.out.as_deref(), last);
+        stitched = phase(comm, written)?;
+    }
+    let mut frame_times: Vec<f64> = frames.iter().map(|f| f.frame_s).collect();
+    let median_frame_s = crate::stats::median(&mut frame_times);
+    let stats = Stats {
+        schema: "tessera.stats/1",
+        ranks: size,
+        tets_in,
+        tets_partitioned,
+        partition_s,
+        median_frame_s,
+        tets_per_s: tets_in as f64 / median_frame_s,
+        frames,
+        backend: backend_name,
+        threads: rayon::current_num_threads(),
+    };
+    if let Some(p) = &a.stats {
+        let w = if rank == 0 {
+            std::fs::write(p, serde_json::to_string_pretty(&stats)?)
+                .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", p.display()))
+        } else {
+            Ok(())
+        };
+        phase(comm, w)?;
+    }
+    Ok((stitched, stats))
+}
+
 /// Display ranks write their tile; rank 0 gathers every tile, stitches the wall, writes it
 /// (when `dir` is given) and returns it.
 fn write_outputs(
@@ -814,7 +842,7 @@ fn write_outputs(
     wall: &Wall,
     dir: Option<&std::path::Path>,
     outs: &[compositor::TileOutput],
-) -> Result<Option<(u32, u32, Vec<u8>)>> {
+) -> Result<Option<WallImage>> {
     gather_wall(comm, 0, wall, outs, dir)
 }
 
@@ -825,7 +853,7 @@ fn gather_wall(
     wall: &Wall,
     outs: &[compositor::TileOutput],
     dir: Option<&std::path::Path>,
-) -> Result<Option<(u32, u32, Vec<u8>)>> {
+) -> Result<Option<WallImage>> {
     let mut mine = Vec::new();
     let mut result = Ok(());
     for o in outs {

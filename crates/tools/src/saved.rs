@@ -21,13 +21,23 @@ struct Index {
     ranks: usize,
     /// Cells of the input before tetrahedralization, over all ranks (for the unit distance).
     source_cells: u64,
+    /// Tets of the input before the partition clipped any, over all ranks (a render's
+    /// `tets_in`); absent in partitions saved before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    input_tets: Option<u64>,
     root: Aabb,
     nodes: Vec<Node>,
 }
 
-/// Write this rank's piece and, on rank 0, the index. Collective only through the caller's
-/// phase check.
-pub fn save(comm: &dyn Communicator, dir: &Path, mesh: &TetMesh, tree: &KdTree) -> Result<()> {
+/// Write this rank's piece and, on rank 0, the index (`input_tets`: the input's tets before
+/// the partition, over all ranks). Collective only through the caller's phase check.
+pub fn save(
+    comm: &dyn Communicator,
+    dir: &Path,
+    mesh: &TetMesh,
+    tree: &KdTree,
+    input_tets: u64,
+) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let r = comm.rank();
     mesh::xml::write_vtu(
@@ -43,6 +53,7 @@ pub fn save(comm: &dyn Communicator, dir: &Path, mesh: &TetMesh, tree: &KdTree) 
             schema: SCHEMA.into(),
             ranks: comm.size(),
             source_cells: mesh.source_cells,
+            input_tets: Some(input_tets),
             root: tree.root_box(),
             nodes: tree.nodes().to_vec(),
         };
@@ -67,6 +78,13 @@ pub fn saved_dir(mesh_arg: &str) -> Option<PathBuf> {
 }
 
 /// What a saved partition gives this job.
+pub struct Loaded {
+    pub saved: Saved,
+    /// The tets of the input it was made from, where the index records them.
+    pub input_tets: Option<u64>,
+}
+
+/// How a saved partition is used.
 pub enum Saved {
     /// Saved for this many ranks: this rank's piece and the tree.
     Piece(TetMesh, KdTree),
@@ -77,7 +95,7 @@ pub enum Saved {
 
 /// Load rank `comm.rank()`'s piece and the tree when the partition was saved for this many
 /// ranks.
-pub fn load(comm: &dyn Communicator, dir: &Path) -> Result<Saved> {
+pub fn load(comm: &dyn Communicator, dir: &Path) -> Result<Loaded> {
     let ip = dir.join(INDEX);
     let text =
         std::fs::read_to_string(&ip).with_context(|| format!("cannot read {}", ip.display()))?;
@@ -90,9 +108,13 @@ pub fn load(comm: &dyn Communicator, dir: &Path) -> Result<Saved> {
             index.schema
         );
     }
+    let input_tets = index.input_tets;
     if index.ranks != comm.size() {
-        return Ok(Saved::Other {
-            source_cells: index.source_cells,
+        return Ok(Loaded {
+            saved: Saved::Other {
+                source_cells: index.source_cells,
+            },
+            input_tets,
         });
     }
     let tree = KdTree::from_nodes(index.nodes, index.root)
@@ -107,5 +129,8 @@ pub fn load(comm: &dyn Communicator, dir: &Path) -> Result<Saved> {
     }
     let mut m = mesh::xml::read_vtu(dir.join(format!("piece-{}.vtu", comm.rank())))?;
     m.source_cells = index.source_cells;
-    Ok(Saved::Piece(m, tree))
+    Ok(Loaded {
+        saved: Saved::Piece(m, tree),
+        input_tets,
+    })
 }

@@ -410,12 +410,25 @@ fn wall_2x2_on_4_ranks_matches_render_tiles_and_q_ends_every_rank() {
     let script = dir.join("s.txt");
     std::fs::write(&script, "at 0 drag left 20 0\nat 0 key h\nat 4 key q\n").expect("script");
     let s = script.to_str().unwrap_or("");
+    let (shown, stats) = (dir.join("shown"), dir.join("shown.json"));
+    let (sh, st) = (shown.to_str().unwrap_or(""), stats.to_str().unwrap_or(""));
     let (out, errs) = std::thread::scope(|sc| {
         let run = sc.spawn(|| {
             tests::mpirun(
                 4,
                 TESSERA,
-                &["display", "synthetic:8", "--wall", w, "--script", s],
+                &[
+                    "display",
+                    "synthetic:8",
+                    "--wall",
+                    w,
+                    "--script",
+                    s,
+                    "--out",
+                    sh,
+                    "--stats",
+                    st,
+                ],
                 Duration::from_secs(60),
             )
         });
@@ -431,6 +444,63 @@ fn wall_2x2_on_4_ranks_matches_render_tiles_and_q_ends_every_rank() {
     }
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains(" fps "), "h shows the status line: {err}");
+    // --out: the last full-quality frame (the dragged view), as `render` writes it; --stats:
+    // every frame shown, on every rank.
+    for i in 0..4 {
+        let name = format!("tile-{i}.png");
+        let e = max_error(
+            &load_rgb(&shown.join(&name)),
+            &load_rgb(&refdir.join(&name)),
+        );
+        assert!(e <= 2, "{name} written at the end vs render: max error {e}");
+    }
+    let e = max_error(
+        &load_rgb(&shown.join("wall.png")),
+        &load_rgb(&refdir.join("wall.png")),
+    );
+    assert!(
+        e <= 2,
+        "wall.png written at the end vs render: max error {e}"
+    );
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).expect("--stats file")).unwrap();
+    assert_eq!(stats["schema"], "tessera.stats/1");
+    let frames = stats["frames"].as_array().expect("frames");
+    assert!(frames.len() >= 2, "{} frames in 4 s", frames.len());
+    assert!(frames
+        .iter()
+        .all(|f| f["per_rank"].as_array().map(Vec::len) == Some(4)));
+}
+
+/// The largest channel difference of two images of one size.
+fn max_error(a: &Rgb, b: &Rgb) -> u8 {
+    assert_eq!((a.0, a.1), (b.0, b.1), "image sizes");
+    a.2.iter()
+        .zip(&b.2)
+        .map(|(x, y)| x.abs_diff(*y))
+        .max()
+        .unwrap_or(0)
+}
+
+/// Options `view` and `display` answer without a window: `--backend help` lists the backends;
+/// `--frames` (a `render` option) is refused with one line.
+#[test]
+fn backend_help_and_frames_without_a_window() {
+    for sub in ["view", "display"] {
+        let o = tessera(&[sub, "synthetic:4", "--backend", "help"], 30);
+        assert_ok(&o, "--backend help");
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(text.contains("cpu-ray") && text.contains("auto"), "{text}");
+        let o = tessera(&[sub, "synthetic:4", "--frames", "3"], 30);
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "{err}");
+        assert!(
+            lines[0].starts_with("error: --frames is for `tessera render`"),
+            "{err}"
+        );
+    }
 }
 
 #[test]

@@ -202,6 +202,146 @@ fn collective_errors_keep_their_cause_on_one_line() {
     one(&["--zoom", "-1"], "--zoom must be positive");
 }
 
+/// A command line clap refuses is one `error:` line (a bad value's line names the values the
+/// option takes), status 2, printed by the launcher's rank 0 alone; `--help` is clap's text,
+/// status 0.
+#[test]
+fn refused_command_lines_are_one_line_from_rank_0() {
+    let refused = |args: &[&str], needle: &str| {
+        let (code, _, err) = tessera(args);
+        let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "{args:?}: one line expected:\n{err}");
+        assert!(
+            lines[0].starts_with("error: ") && lines[0].contains(needle),
+            "{args:?}: {:?} lacks {needle:?}",
+            lines[0]
+        );
+        assert_eq!(code, 2, "{args:?}");
+    };
+    refused(&["render", "synthetic:4", "--bogus"], "'--bogus'");
+    refused(
+        &["render", "synthetic:4", "--mode", "q"],
+        "[possible values: auto, over, z]",
+    );
+    refused(&["render"], "<MESH>");
+    refused(&["render", "synthetic:4", "--frames", "x"], "--frames");
+    let (code, out, _) = tessera(&["render", "--help"]);
+    assert_eq!(code, 0);
+    assert!(out.contains("Usage: tessera render"), "{out}");
+    // Under mpirun: rank 0's line only (mpirun adds its own report of the exit status).
+    let o = tests::mpirun(
+        3,
+        TESSERA,
+        &["render", "synthetic:4", "--mode", "q"],
+        Duration::from_secs(60),
+    );
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    let errors = err.lines().filter(|l| l.starts_with("error:")).count();
+    assert_eq!(errors, 1, "one error line from three ranks:\n{err}");
+    assert!(!err.contains("Usage:") && !err.contains("tip:"), "{err}");
+}
+
+/// Under mpirun a single-process command runs once, and its failure is every rank's: one error
+/// line, a failed job.
+#[test]
+fn single_process_commands_under_mpirun_run_once() {
+    let t = Duration::from_secs(60);
+    let out = tests::mpirun_ok(3, TESSERA, &["info", "synthetic:3", "--json"], t);
+    let info: serde_json::Value = serde_json::from_str(&out).expect("one JSON document");
+    assert_eq!(info["tets"], 135);
+    let o = tests::mpirun(3, TESSERA, &["info", "/nonexistent/m.vtu"], t);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    let errors: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(errors.len(), 1, "{err}");
+    assert!(errors[0].contains("/nonexistent/m.vtu"), "{err}");
+}
+
+/// `--background` wins over the wall file's background, black included; without it the wall
+/// file's colour is the background.
+#[test]
+fn background_option_overrides_the_wall_file() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("background");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let wall = dir.join("wall.toml");
+    std::fs::write(
+        &wall,
+        "[wall]\ntile_size = [32, 32]\nmullion = [0, 0]\nbackground = [0.0, 0.5, 1.0]\n\n[grid]\ncolumns = 1\nrows = 1\n",
+    )
+    .unwrap();
+    let corner = |extra: &[&str], name: &str| -> [u8; 4] {
+        let out = dir.join(name);
+        let (w, o) = (wall.to_string_lossy(), out.to_string_lossy());
+        let mut args = vec!["render", "synthetic:4", "--wall", &w, "--out", &o];
+        args.extend(extra);
+        let (code, _, err) = tessera(&args);
+        assert_eq!(code, 0, "{err}");
+        let img = image::open(out.join("wall.png")).unwrap().to_rgba8();
+        img.get_pixel(0, 0).0
+    };
+    assert_eq!(corner(&[], "wall-bg"), [0, 128, 255, 255]);
+    assert_eq!(corner(&["--background", "0,0,0"], "black"), [0, 0, 0, 255]);
+    assert_eq!(corner(&["--background", "1,0,0"], "red"), [255, 0, 0, 255]);
+}
+
+/// ParaView's default unit distance is the volume's: a `--surface` that reaches far beyond the
+/// mesh changes the reset camera but not the opacity (the same image as the unit distance of
+/// the volume alone given explicitly, under one camera).
+#[test]
+fn default_unit_distance_is_the_volumes_own() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("unit-distance");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    // A triangle far off to one side (out of the view below): the union of the bounds grows
+    // from the unit cube's diagonal √3 to about 100.
+    let far = dir.join("far.vtk");
+    std::fs::write(
+        &far,
+        "# vtk DataFile Version 3.0\nfar\nASCII\nDATASET POLYDATA\nPOINTS 3 float\n100 0 0 100 1 0 100 0 1\nPOLYGONS 1 4\n3 0 1 2\n",
+    )
+    .unwrap();
+    let camera = dir.join("camera.toml");
+    std::fs::write(
+        &camera,
+        "position = [0.5, 0.5, 3.5]\nfocal_point = [0.5, 0.5, 0.5]\nview_up = [0.0, 1.0, 0.0]\n",
+    )
+    .unwrap();
+    let render = |extra: &[&str], name: &str| -> Vec<u8> {
+        let out = dir.join(name);
+        let (c, f, o) = (
+            camera.to_string_lossy(),
+            far.to_string_lossy(),
+            out.to_string_lossy(),
+        );
+        let mut args = vec![
+            "render",
+            "synthetic:6",
+            "--size",
+            "48x48",
+            "--camera",
+            &c,
+            "--surface",
+            &f,
+            "--out",
+            &o,
+        ];
+        args.extend(extra);
+        let (code, _, err) = tessera(&args);
+        assert_eq!(code, 0, "{err}");
+        image::open(out.join("wall.png"))
+            .unwrap()
+            .to_rgba8()
+            .into_raw()
+    };
+    // synthetic:6 is the unit cube in 6³ hexahedra: √3 / ∛216.
+    let u = (3.0f64.sqrt() / 6.0).to_string();
+    let default = render(&[], "default");
+    assert_eq!(default, render(&["--unit-distance", &u], "volume-u"));
+    assert_ne!(default, render(&["--unit-distance", "16"], "union-u"));
+}
+
 #[test]
 fn out_folder_keeps_foreign_files() {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("foreign-out");
@@ -257,7 +397,9 @@ fn saved_partition_renders_like_the_mesh() {
     ] {
         assert!(dir.join("parts").join(n).is_file(), "{n} missing");
     }
+    // The image and `--stats`' counts: tets_in is the input's (5000 tets), whatever was read.
     let render = |np: usize, mesh: &str, out: &str| {
+        let stats = format!("{out}.json");
         tests::mpirun_ok(
             np,
             TESSERA,
@@ -270,20 +412,32 @@ fn saved_partition_renders_like_the_mesh() {
                 "0.5",
                 "--out",
                 out,
+                "--stats",
+                &stats,
             ],
             t,
         );
-        image::open(PathBuf::from(out).join("wall.png"))
+        let stats: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&stats).expect("stats")).unwrap();
+        assert_eq!(stats["tets_in"], 5000, "{mesh} on {np} ranks");
+        let wall = image::open(PathBuf::from(out).join("wall.png"))
             .expect("wall.png")
             .to_rgba8()
-            .into_raw()
+            .into_raw();
+        (wall, stats["tets_partitioned"].as_u64().unwrap())
     };
-    let want = render(3, "synthetic:10", &d("orig"));
+    let (want, clipped) = render(3, "synthetic:10", &d("orig"));
+    assert!(clipped > 5000, "the 3 pieces hold clipped tets: {clipped}");
+    // The saved pieces are `partition`'s (its median cut), as its 3-region row counts them.
+    let saved_tets = rows["rows"][1]["tets"].as_u64().expect("3-region row");
     for (np, mesh, out) in [
         (3, saved.clone(), d("same")),
         (2, format!("{saved}/partition.pvtu"), d("other")),
     ] {
-        let got = render(np, &mesh, &out);
+        let (got, parted) = render(np, &mesh, &out);
+        if np == 3 {
+            assert_eq!(parted, saved_tets, "the saved pieces as they were");
+        }
         let max = got
             .iter()
             .zip(&want)
