@@ -266,6 +266,35 @@ pub fn tessera(root: &Path, np: usize, args: &[&str]) -> Result<String> {
     Ok(String::from_utf8_lossy(&out.stdout).into_owned())
 }
 
+/// The most of a failure's message that BENCHMARKS.md shows in a table cell.
+const ERROR_CELL_MAX: usize = 300;
+
+/// A failure's message for a table cell: terminal colour codes removed, whitespace runs as one
+/// space, `|` as `/`, cut to [`ERROR_CELL_MAX`] characters (the whole message stays in the
+/// results file).
+fn error_cell(e: &str) -> String {
+    let mut plain = String::with_capacity(e.len());
+    let mut chars = e.chars().peekable();
+    while let Some(c) = chars.next() {
+        if c == '\u{1b}' && chars.peek() == Some(&'[') {
+            // CSI: parameters up to a final byte in @..~.
+            chars.next();
+            for f in chars.by_ref() {
+                if ('@'..='~').contains(&f) {
+                    break;
+                }
+            }
+            continue;
+        }
+        plain.push(if c == '|' { '/' } else { c });
+    }
+    let plain = plain.split_whitespace().collect::<Vec<_>>().join(" ");
+    match plain.char_indices().nth(ERROR_CELL_MAX) {
+        Some((at, _)) => format!("{}…", &plain[..at]),
+        None => plain,
+    }
+}
+
 /// A failed command's stderr without mpirun's boxed boilerplate.
 pub fn stderr_gist(stderr: &[u8]) -> String {
     let text = String::from_utf8_lossy(stderr);
@@ -477,7 +506,7 @@ fn write_markdown(root: &Path) -> Result<()> {
                 md.push_str(&format!(
                     "| {} | | error: {} | | | | | |\n",
                     c.name,
-                    e.replace('|', "/").replace('\n', " ")
+                    error_cell(e)
                 ));
                 continue;
             }
@@ -569,6 +598,16 @@ fn fmt(v: f64) -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn error_cells_are_plain_short_and_one_line() {
+        let e = "\u{1b}[31m( 3.1s) [pvbatch.0 ] ERR| a\n\nb \u{1b}[0m|c";
+        assert_eq!(super::error_cell(e), "( 3.1s) [pvbatch.0 ] ERR/ a b /c");
+        let long = "x".repeat(1000);
+        let cell = super::error_cell(&long);
+        assert_eq!(cell.chars().count(), super::ERROR_CELL_MAX + 1);
+        assert!(cell.ends_with('…'));
+    }
+
     use super::*;
 
     /// A failed case's NaN figures are written as null and read back as NaN (a merged run with

@@ -246,6 +246,9 @@ fn pvbatch(root: &Path, script: &str, np: usize, args: &[String]) -> Result<Opti
             .lines()
             .find_map(|l| l.trim().strip_prefix("PVBENCH-ERROR "))
             .map_or_else(|| crate::bench::stderr_gist(&out.stderr), str::to_string);
+        if out.status.code() == Some(124) {
+            bail!("pvbatch {script} on {np} ranks did not finish within {TIMEOUT_S} s and was killed: {why}");
+        }
         bail!(
             "pvbatch {script} on {np} ranks failed ({}): {why}",
             out.status
