@@ -227,7 +227,8 @@ pub struct RenderArgs {
     /// Transfer function file: TOML, or a ParaView preset .json.
     #[arg(long)]
     pub tf: Option<PathBuf>,
-    /// Scalar range MIN,MAX (default: the array's global range).
+    /// Scalar range MIN,MAX (default: the array's global range, or the `range` of a --tf TOML
+    /// file that gives one).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub range: Option<Vec<f64>>,
     /// Opacity unit distance (default ParaView's: diagonal / cbrt(input cells)).

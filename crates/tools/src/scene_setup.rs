@@ -191,14 +191,17 @@ pub fn global_bounds(comm: &dyn Communicator, boxes: &[Aabb]) -> Result<Aabb> {
     ))
 }
 
-/// The transfer function of `--tf` or `--preset`, rescaled to `range` as ParaView rescales a
-/// preset to the data range.
+/// The transfer function of `--tf` or `--preset`, rescaled to `range` (`--range`, else the
+/// data range) as ParaView rescales a preset; a `--tf` TOML file that puts its nodes on a
+/// `range` of its own keeps it unless `--range` is given.
 pub fn transfer_function(a: &RenderArgs, range: (f64, f64)) -> Result<TransferFunction> {
-    let mut tf = match &a.tf {
-        Some(p) => TransferFunction::load(p).context("--tf")?,
-        None => TransferFunction::preset(&a.preset)?,
+    let (mut tf, own) = match &a.tf {
+        Some(p) => TransferFunction::load_with_range(p).context("--tf")?,
+        None => (TransferFunction::preset(&a.preset)?, None),
     };
-    tf.rescale(range.0, range.1);
+    if a.range.is_some() || own.is_none() {
+        tf.rescale(range.0, range.1);
+    }
     Ok(tf)
 }
 

@@ -342,6 +342,39 @@ fn default_unit_distance_is_the_volumes_own() {
     assert_ne!(default, render(&["--unit-distance", "16"], "union-u"));
 }
 
+/// A `--tf` TOML file's own `range` places its nodes, as `--range` would (a preset, or a file
+/// without one, is rescaled to the data range); `--range` wins over the file's.
+#[test]
+fn a_transfer_function_files_range_is_kept() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("tf-range");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let nodes = "color_space = \"RGB\"\ncolor = [[0.0, 0, 0, 1], [1.0, 1, 0.5, 0]]\n";
+    let (plain, ranged) = (dir.join("plain.toml"), dir.join("ranged.toml"));
+    std::fs::write(&plain, nodes).unwrap();
+    std::fs::write(&ranged, format!("{nodes}range = [0.2, 0.5]\n")).unwrap();
+    let render = |extra: &[&str], name: &str| -> Vec<u8> {
+        let out = dir.join(name);
+        let o = out.to_string_lossy();
+        let mut args = vec!["render", "synthetic:6", "--size", "48x48", "--out", &o];
+        args.extend(extra);
+        let (code, _, err) = tessera(&args);
+        assert_eq!(code, 0, "{err}");
+        image::open(out.join("wall.png"))
+            .unwrap()
+            .to_rgba8()
+            .into_raw()
+    };
+    let (p, r) = (plain.to_string_lossy(), ranged.to_string_lossy());
+    let own = render(&["--tf", &r], "own");
+    assert_eq!(own, render(&["--tf", &p, "--range", "0.2,0.5"], "given"));
+    assert_ne!(own, render(&["--tf", &p], "data"));
+    assert_eq!(
+        render(&["--tf", &r, "--range", "0.1,0.9"], "wins"),
+        render(&["--tf", &p, "--range", "0.1,0.9"], "plain-wins")
+    );
+}
+
 #[test]
 fn out_folder_keeps_foreign_files() {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("foreign-out");

@@ -9,6 +9,7 @@
 //! color = [[0.0, 0, 0, 1], [1.0, 1, 0, 0, 0.5, 0.0]]   # [x, r, g, b] or [x, r, g, b, midpoint, sharpness]
 //! opacity = [[0.0, 0.0], [1.0, 1.0, 0.5, 0.0]]         # [x, y] or [x, y, midpoint, sharpness]
 //! range = [0.0, 10.0]              # optional: rescale colours and opacity onto this range
+//!                                  # (`tessera --tf` keeps it unless `--range` is given)
 //! ```
 //!
 //! `color_space` defaults to Diverging (ParaView's default), `opacity` to the linear ramp over
@@ -115,6 +116,15 @@ impl TransferFunction {
     /// Parses the TOML format above; `origin` names the source in errors (a path, or
     /// "<string>").
     pub fn from_toml_named(text: &str, origin: &str) -> Result<TransferFunction, TransferError> {
+        Self::toml_with_range(text, origin).map(|(tf, _)| tf)
+    }
+
+    /// [`Self::from_toml_named`], and the file's `range` (onto which the nodes were rescaled)
+    /// where it gives one.
+    fn toml_with_range(
+        text: &str,
+        origin: &str,
+    ) -> Result<(TransferFunction, Option<(f64, f64)>), TransferError> {
         let t: TomlTf =
             toml::from_str(text).map_err(|e| perr(origin, geom::toml_error_line(text, &e)))?;
         let space = t
@@ -167,7 +177,7 @@ impl TransferFunction {
             }
             tf.rescale(lo, hi);
         }
-        Ok(tf)
+        Ok((tf, t.range.map(|[lo, hi]| (lo, hi))))
     }
 
     /// [`Self::from_toml_named`] with origin "<string>".
@@ -204,6 +214,14 @@ impl TransferFunction {
     /// Loads a file: `.json` as ParaView JSON (its first preset), anything else as TOML. Errors
     /// name the path.
     pub fn load(path: &Path) -> Result<TransferFunction, TransferError> {
+        Self::load_with_range(path).map(|(tf, _)| tf)
+    }
+
+    /// [`Self::load`], and the range a TOML file puts its nodes on (its `range` key), if it
+    /// has one (a ParaView JSON preset never does).
+    pub fn load_with_range(
+        path: &Path,
+    ) -> Result<(TransferFunction, Option<(f64, f64)>), TransferError> {
         let origin = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| perr(&origin, e.to_string()))?;
         let is_json = path
@@ -213,9 +231,10 @@ impl TransferFunction {
             Self::all_from_paraview_json(&text, &origin)?
                 .into_iter()
                 .next()
+                .map(|tf| (tf, None))
                 .ok_or_else(|| perr(&origin, "the JSON list holds no preset"))
         } else {
-            Self::from_toml_named(&text, &origin)
+            Self::toml_with_range(&text, &origin)
         }
     }
 }
