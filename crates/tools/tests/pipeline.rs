@@ -3,7 +3,7 @@
 //! matches the CPU reference at 128x128 (max 8/255, PSNR >= 40 dB), one launch per P; and the
 //! `tessera` binary's user-facing errors.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
@@ -121,6 +121,26 @@ fn one_error_line(args: &[&str], needle: &str) {
         "{args:?}: {:?} lacks {needle:?}",
         lines[0]
     );
+}
+
+/// A fresh folder for one test's files.
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// `tessera render ARGS --out DIR/NAME` as one process, which must succeed; its `wall.png`.
+fn render_wall(dir: &Path, name: &str, args: &[&str]) -> image::RgbaImage {
+    let out = dir.join(name);
+    let o = out.to_string_lossy();
+    let mut all = vec!["render"];
+    all.extend(args);
+    all.extend(["--out", &o]);
+    let (code, _, err) = tessera(&all);
+    assert_eq!(code, 0, "{all:?}: {err}");
+    image::open(out.join("wall.png")).unwrap().to_rgba8()
 }
 
 #[test]
@@ -262,24 +282,18 @@ fn single_process_commands_under_mpirun_run_once() {
 /// file's colour is the background.
 #[test]
 fn background_option_overrides_the_wall_file() {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("background");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = fresh_dir("background");
     let wall = dir.join("wall.toml");
     std::fs::write(
         &wall,
         "[wall]\ntile_size = [32, 32]\nmullion = [0, 0]\nbackground = [0.0, 0.5, 1.0]\n\n[grid]\ncolumns = 1\nrows = 1\n",
     )
     .unwrap();
+    let w = wall.to_string_lossy();
     let corner = |extra: &[&str], name: &str| -> [u8; 4] {
-        let out = dir.join(name);
-        let (w, o) = (wall.to_string_lossy(), out.to_string_lossy());
-        let mut args = vec!["render", "synthetic:4", "--wall", &w, "--out", &o];
+        let mut args = vec!["synthetic:4", "--wall", &w];
         args.extend(extra);
-        let (code, _, err) = tessera(&args);
-        assert_eq!(code, 0, "{err}");
-        let img = image::open(out.join("wall.png")).unwrap().to_rgba8();
-        img.get_pixel(0, 0).0
+        render_wall(&dir, name, &args).get_pixel(0, 0).0
     };
     assert_eq!(corner(&[], "wall-bg"), [0, 128, 255, 255]);
     assert_eq!(corner(&["--background", "0,0,0"], "black"), [0, 0, 0, 255]);
@@ -291,9 +305,7 @@ fn background_option_overrides_the_wall_file() {
 /// the volume alone given explicitly, under one camera).
 #[test]
 fn default_unit_distance_is_the_volumes_own() {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("unit-distance");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = fresh_dir("unit-distance");
     // A triangle far off to one side (out of the view below): the union of the bounds grows
     // from the unit cube's diagonal √3 to about 100.
     let far = dir.join("far.vtk");
@@ -308,15 +320,9 @@ fn default_unit_distance_is_the_volumes_own() {
         "position = [0.5, 0.5, 3.5]\nfocal_point = [0.5, 0.5, 0.5]\nview_up = [0.0, 1.0, 0.0]\n",
     )
     .unwrap();
+    let (c, f) = (camera.to_string_lossy(), far.to_string_lossy());
     let render = |extra: &[&str], name: &str| -> Vec<u8> {
-        let out = dir.join(name);
-        let (c, f, o) = (
-            camera.to_string_lossy(),
-            far.to_string_lossy(),
-            out.to_string_lossy(),
-        );
         let mut args = vec![
-            "render",
             "synthetic:6",
             "--size",
             "48x48",
@@ -324,16 +330,9 @@ fn default_unit_distance_is_the_volumes_own() {
             &c,
             "--surface",
             &f,
-            "--out",
-            &o,
         ];
         args.extend(extra);
-        let (code, _, err) = tessera(&args);
-        assert_eq!(code, 0, "{err}");
-        image::open(out.join("wall.png"))
-            .unwrap()
-            .to_rgba8()
-            .into_raw()
+        render_wall(&dir, name, &args).into_raw()
     };
     // synthetic:6 is the unit cube in 6³ hexahedra: √3 / ∛216.
     let u = (3.0f64.sqrt() / 6.0).to_string();
@@ -346,24 +345,15 @@ fn default_unit_distance_is_the_volumes_own() {
 /// without one, is rescaled to the data range); `--range` wins over the file's.
 #[test]
 fn a_transfer_function_files_range_is_kept() {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("tf-range");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = fresh_dir("tf-range");
     let nodes = "color_space = \"RGB\"\ncolor = [[0.0, 0, 0, 1], [1.0, 1, 0.5, 0]]\n";
     let (plain, ranged) = (dir.join("plain.toml"), dir.join("ranged.toml"));
     std::fs::write(&plain, nodes).unwrap();
     std::fs::write(&ranged, format!("{nodes}range = [0.2, 0.5]\n")).unwrap();
     let render = |extra: &[&str], name: &str| -> Vec<u8> {
-        let out = dir.join(name);
-        let o = out.to_string_lossy();
-        let mut args = vec!["render", "synthetic:6", "--size", "48x48", "--out", &o];
+        let mut args = vec!["synthetic:6", "--size", "48x48"];
         args.extend(extra);
-        let (code, _, err) = tessera(&args);
-        assert_eq!(code, 0, "{err}");
-        image::open(out.join("wall.png"))
-            .unwrap()
-            .to_rgba8()
-            .into_raw()
+        render_wall(&dir, name, &args).into_raw()
     };
     let (p, r) = (plain.to_string_lossy(), ranged.to_string_lossy());
     let own = render(&["--tf", &r], "own");

@@ -13,9 +13,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// Seconds one pvbatch launch may take before it is killed (synthetic:100 on one rank takes
-/// about 12 s a frame).
-const TIMEOUT_S: u64 = 900;
+/// Seconds one pvbatch launch may take before it is killed: 5× the slowest seen (synthetic:100
+/// takes 10–15 s a frame, about 120 s a launch with its warm-up).
+const TIMEOUT_S: u64 = 600;
 /// The X server's arguments, one string as `xvfb-run -s` takes them: the screen holds the
 /// largest view the suite asks for (the 1920×1080 wall viewport).
 const XVFB_SERVER_ARGS: &str = concat!("-screen 0 ", "2048x2048x24");
@@ -235,9 +235,17 @@ fn pvbatch(root: &Path, script: &str, np: usize, args: &[String]) -> Result<Opti
     for (k, v) in crate::MPI_ENV {
         cmd.env(k, v);
     }
-    let out = cmd
+    let mut out = cmd
         .output()
         .context("cannot start xvfb-run mpirun pvbatch")?;
+    if out.status.code() == Some(124) {
+        // Killed by `timeout`: ParaView's ordered-compositing redistribution has hung now and
+        // then here (synthetic:100 on 4 ranks, every rank waiting in MPI); once more.
+        eprintln!("bench: pvbatch {script} on {np} ranks hung for {TIMEOUT_S} s; trying once more");
+        out = cmd
+            .output()
+            .context("cannot start xvfb-run mpirun pvbatch")?;
+    }
     let stdout = String::from_utf8_lossy(&out.stdout);
     if !out.status.success() {
         let stderr = String::from_utf8_lossy(&out.stderr);
@@ -247,7 +255,7 @@ fn pvbatch(root: &Path, script: &str, np: usize, args: &[String]) -> Result<Opti
             .find_map(|l| l.trim().strip_prefix("PVBENCH-ERROR "))
             .map_or_else(|| crate::bench::stderr_gist(&out.stderr), str::to_string);
         if out.status.code() == Some(124) {
-            bail!("pvbatch {script} on {np} ranks did not finish within {TIMEOUT_S} s and was killed: {why}");
+            bail!("pvbatch {script} on {np} ranks did not finish within {TIMEOUT_S} s, twice, and was killed: {why}");
         }
         bail!(
             "pvbatch {script} on {np} ranks failed ({}): {why}",
