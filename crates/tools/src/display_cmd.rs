@@ -433,18 +433,12 @@ pub fn run_on(
         }
     }
     // --stats: every frame shown; --out: the last full-quality one (nothing before the first).
-    let out_args;
-    let a = if full_shown {
-        a
-    } else {
-        out_args = RenderArgs {
-            out: None,
-            ..a.clone()
-        };
-        &out_args
+    let to = crate::render::Outputs {
+        dir: a.out.as_deref().filter(|_| full_shown),
+        stats: a.stats.as_deref(),
     };
-    if a.out.is_some() || a.stats.is_some() {
-        crate::render::finish(&session, a, &rows, &last_full, false)?;
+    if to.dir.is_some() || to.stats.is_some() {
+        crate::render::finish(&session, to, &rows, &last_full, false)?;
     }
     Ok(())
 }

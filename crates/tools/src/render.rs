@@ -754,7 +754,11 @@ pub fn run_pipeline(
         rows.push(session.rank_frame(&t, frame_t.elapsed().as_secs_f64()));
         last = outs;
     }
-    let (stitched, stats) = finish(&session, a, &rows, &last, collect_wall)?;
+    let outputs = Outputs {
+        dir: a.out.as_deref(),
+        stats: a.stats.as_deref(),
+    };
+    let (stitched, stats) = finish(&session, outputs, &rows, &last, collect_wall)?;
     if let Some(p) = &a.save_camera {
         let w = if rank == 0 {
             std::fs::write(p, camera_file_text(&last_camera, p))
@@ -782,13 +786,20 @@ pub fn run_pipeline(
     })
 }
 
-/// After a run of frames (`rows`, this rank's, one per frame): `--out` gets the tiles and the
-/// stitched wall of `last` (a frame's tile outputs), `--stats` the statistics; returns the
+/// Where [`finish`] writes: `--out`'s folder and `--stats`' file, either absent.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Outputs<'a> {
+    pub dir: Option<&'a std::path::Path>,
+    pub stats: Option<&'a std::path::Path>,
+}
+
+/// After a run of frames (`rows`, this rank's, one per frame): `to.dir` gets the tiles and the
+/// stitched wall of `last` (a frame's tile outputs), `to.stats` the statistics; returns the
 /// wall (on rank 0, when written or `collect_wall`) and the statistics (complete on rank 0).
 /// Collective.
 pub fn finish(
     session: &Session<'_>,
-    a: &RenderArgs,
+    to: Outputs<'_>,
     rows: &[RankFrame],
     last: &[compositor::TileOutput],
     collect_wall: bool,
@@ -805,8 +816,8 @@ pub fn finish(
     let frames = crate::stats::frames(comm, rows)?;
 
     let mut stitched = None;
-    if a.out.is_some() || collect_wall {
-        let written = write_outputs(comm, &wall, a.out.as_deref(), last);
+    if to.dir.is_some() || collect_wall {
+        let written = write_outputs(comm, &wall, to.dir, last);
         stitched = phase(comm, written)?;
     }
     let mut frame_times: Vec<f64> = frames.iter().map(|f| f.frame_s).collect();
@@ -823,7 +834,7 @@ pub fn finish(
         backend: backend_name,
         threads: rayon::current_num_threads(),
     };
-    if let Some(p) = &a.stats {
+    if let Some(p) = to.stats {
         let w = if rank == 0 {
             std::fs::write(p, serde_json::to_string_pretty(&stats)?)
                 .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", p.display()))
